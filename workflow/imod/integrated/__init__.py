@@ -1,0 +1,1 @@
+"""Integrated model: per-arm structure + optics + correction loops, fringe tracking across arms (issue 6)."""
