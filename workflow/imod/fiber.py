@@ -11,6 +11,10 @@ circular pupil of radius R the closed form is ρ = 2[(1 − exp(−β²))/β]²,
 A wavefront tilt θ (in the exit-pupil plane) multiplies the field by exp(i 2π θ·x / λ); the coupling
 amplitude as a function of tilt is then a separable 2-D Fourier sum that is evaluated exactly on a tilt
 grid by two matrix products and interpolated in time.
+
+Time-dependent fields (issue 6): :func:`coupling_amplitude_series` evaluates the same overlap integral
+exactly per time sample for an aberrated (OPD maps or Zernike series, :func:`zernike_pupil_basis`),
+tilted and laterally shifted pupil, the shift entering analytically through the Gaussian mode.
 """
 
 from __future__ import annotations
@@ -116,3 +120,214 @@ def interpolate_map(eta_map: np.ndarray, tilt_grid_rad: np.ndarray, tilt_x_rad: 
     re = ndimage.map_coordinates(eta_map.real, coords, order=3, mode="nearest")
     im = ndimage.map_coordinates(eta_map.imag, coords, order=3, mode="nearest")
     return re + 1j * im
+
+
+def zernike_pupil_basis(noll_indices, x_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """Noll Zernike maps on the square pupil grid, shape (n_modes, n, n).
+
+    ``Z_j(v/R, w/R)`` with the Zernike x axis along the first grid axis v and y along w (the axes of
+    ``field[..., v, w]`` and of the tilt in :func:`coupling_map`), so a Z2 coefficient a [m rms] is the
+    exit-pupil tilt θ_v = 2a/R. Unit rms over the disc of radius ``radius_m`` (Noll 1976; physics.md
+    section 1.4); the polynomials are extrapolated outside it (edge cells of an anti-aliased pupil).
+
+    Parameters
+    ----------
+    noll_indices : sequence of int
+        Noll indices j (1..37).
+    x_m : ndarray, shape (n,)
+        Grid coordinates (same for v and w) [m].
+    radius_m : float
+        Normalisation radius, the exit-pupil radius [m].
+
+    Returns
+    -------
+    ndarray, shape (n_modes, n, n)
+        Dimensionless Zernike values; OPD [m] = Σ_j a_j Z_j with coefficients a_j [m rms].
+    """
+    from imod.optics.zernike import MAX_NOLL, zernike_basis
+
+    noll = np.asarray(noll_indices)
+    if noll.ndim != 1 or noll.size == 0 or not np.issubdtype(noll.dtype, np.integer) \
+            or noll.min() < 1 or noll.max() > MAX_NOLL:
+        raise ValueError(f"noll_indices = {noll_indices!r}: expected a non-empty sequence of integers in 1..{MAX_NOLL}")
+    if not np.isfinite(radius_m) or radius_m <= 0:
+        raise ValueError(f"radius_m = {radius_m}: expected a positive pupil radius [m]")
+    x = np.asarray(x_m, dtype=float) / radius_m
+    xv, xw = np.meshgrid(x, x, indexing="ij")
+    b = zernike_basis(int(noll.max()), xv, xw)
+    return np.moveaxis(b[..., noll - 1], -1, 0)
+
+
+def _cexp(phase, phase_scale, real, real_scale) -> np.ndarray:
+    """exp(i·phase_scale·phase + real_scale·real) for real arrays (either may be None), complex result."""
+    if real is None:
+        z = np.empty(phase.shape, dtype=complex)
+        a = phase_scale * phase
+        np.cos(a, out=z.real)
+        np.sin(a, out=z.imag)
+        return z
+    if phase is None:
+        return np.exp(real_scale * real).astype(complex)
+    z = np.empty(phase.shape, dtype=complex)
+    np.multiply(real, real_scale, out=z.real)
+    np.multiply(phase, phase_scale, out=z.imag)
+    return np.exp(z, out=z)
+
+
+def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_m, focal_length_m: float,
+                              mode_field_radius_m: float, phase_opd_m=None, tilt_exit_rad: np.ndarray | None = None,
+                              shift_m: np.ndarray | None = None, chunk_elements: int = 2**17) -> np.ndarray:
+    """Exact coupling amplitude of an aberrated, tilted, laterally shifted pupil field, per time sample.
+
+    η(t) = Σ_{v,w} E(y) exp(i 2π/λ [Δφ(y, t) + θ(t)·y]) Ψ(y + δ(t)) ΔvΔw, y = (v, w),
+
+    the overlap integral of :func:`coupling_amplitude` (same normalisation: ρ = Σ_component |η|² is the
+    coupling efficiency of a unit-power polarisation) with the OPD map Δφ, the exit-pupil tilt θ and the
+    lateral pupil shift δ. The pupil (field, aberration and tilt) moves by +δ relative to the fibre mode,
+    which is the same as moving the Gaussian mode by −δ in pupil coordinates; for the Gaussian this is
+    exact and analytic, Ψ(y + δ) = Ψ(y) exp(−(2 y·δ + |δ|²)/W²), so no field resampling is needed. The
+    tilt phase is referenced to the pupil centre (it moves with the beam): the shift adds no piston
+    (assumption: the piston of the beam is its pupil-mean OPD).
+
+    Cost: on the N pixels where the field is non-zero, the OPD (and tilt) map of a time chunk is one
+    GEMM (N × modes)·(modes × times); per time sample and pixel, two complex exponentials when the
+    wavelengths are uniform in wavenumber (exp(i2πσ₀Δφ) and the step exp(i2πΔσΔφ), then products),
+    one per wavelength otherwise; the sum over pixels is a GEMM (components × N)·(N × times).
+
+    Parameters
+    ----------
+    field : ndarray, complex, shape (..., n, n)
+        Unit-power field samples [m⁻¹] on the grid ``x_m`` (leading axes e.g. (pol, component)).
+    x_m : ndarray, shape (n,)
+        Grid coordinates, uniform (same for v and w) [m].
+    wavelength_m : float or ndarray, shape (n_lambda,)
+        Wavelength(s) [m].
+    focal_length_m, mode_field_radius_m : float
+        Injection focal length and LP01 mode-field radius [m] (mode radius in the pupil W = λf/(πω0)).
+    phase_opd_m : ndarray, shape (n_t, n, n), or tuple (basis, coefficients), optional
+        OPD Δφ [m]: either maps per time sample, or a modal pair ``basis`` (n_modes, n, n) (dimensionless,
+        e.g. :func:`zernike_pupil_basis`) with ``coefficients`` (n_modes, n_t) [m]. None: no aberration.
+    tilt_exit_rad : ndarray, shape (2, n_t), optional
+        Wavefront tilt (θ_v, θ_w) in the exit-pupil plane [rad], phase exp(i 2π θ·y/λ) as in
+        :func:`coupling_map`.
+    shift_m : ndarray, shape (2, n_t), optional
+        Lateral shift (δv, δw) of the pupil relative to the fibre-mode axis [m].
+    chunk_elements : int
+        Pixels × time samples processed at once (memory ≈ 16 bytes × this, several arrays).
+
+    Returns
+    -------
+    ndarray, complex, shape (..., n_t) or (n_lambda, ..., n_t)
+        η (dimensionless); the leading wavelength axis is present when ``wavelength_m`` is an array.
+        n_t = 1 when all of ``phase_opd_m``, ``tilt_exit_rad``, ``shift_m`` are None.
+    """
+    field = np.asarray(field)
+    x_m = np.asarray(x_m, dtype=float)
+    n = len(x_m)
+    if field.ndim < 2 or field.shape[-2:] != (n, n):
+        raise ValueError(f"field has shape {field.shape}; expected (..., {n}, {n}) on the grid x_m of length {n}")
+    scalar_lambda = np.ndim(wavelength_m) == 0
+    lam = np.atleast_1d(np.asarray(wavelength_m, dtype=float))
+    if lam.ndim != 1 or not np.all(np.isfinite(lam)) or np.any(lam <= 0):
+        raise ValueError(f"wavelength_m = {wavelength_m!r}: expected a positive float or 1-D array [m]")
+    if chunk_elements < 1:
+        raise ValueError(f"chunk_elements = {chunk_elements}: expected a positive integer")
+
+    # --- time-dependent inputs and their common length n_t
+    lengths = {}
+    basis = coef = cube = None
+    if phase_opd_m is not None:
+        if isinstance(phase_opd_m, tuple | list):
+            if len(phase_opd_m) != 2:
+                raise ValueError(f"phase_opd_m is a sequence of length {len(phase_opd_m)}; expected the pair "
+                                 "(basis (n_modes, n, n), coefficients (n_modes, n_t))")
+            basis, coef = (np.asarray(a, dtype=float) for a in phase_opd_m)
+            if basis.ndim != 3 or basis.shape[1:] != (n, n):
+                raise ValueError(f"phase_opd_m basis has shape {basis.shape}; expected (n_modes, {n}, {n})")
+            if coef.ndim != 2 or coef.shape[0] != basis.shape[0]:
+                raise ValueError(f"phase_opd_m coefficients have shape {coef.shape}; expected "
+                                 f"({basis.shape[0]}, n_t) matching the basis")
+            lengths["phase_opd_m"] = coef.shape[1]
+        else:
+            cube = np.asarray(phase_opd_m, dtype=float)
+            if cube.ndim != 3 or cube.shape[1:] != (n, n):
+                raise ValueError(f"phase_opd_m has shape {cube.shape}; expected (n_t, {n}, {n}) or a "
+                                 "(basis, coefficients) pair")
+            lengths["phase_opd_m"] = cube.shape[0]
+    for name, arr in (("tilt_exit_rad", tilt_exit_rad), ("shift_m", shift_m)):
+        if arr is not None:
+            arr = np.asarray(arr)
+            if arr.ndim != 2 or arr.shape[0] != 2:
+                raise ValueError(f"{name} has shape {arr.shape}; expected (2, n_t)")
+            lengths[name] = arr.shape[1]
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"time-sample counts differ between the inputs: {lengths}; expected one n_t")
+    n_t = next(iter(lengths.values())) if lengths else 1
+    tilt = None if tilt_exit_rad is None else np.asarray(tilt_exit_rad, dtype=float)
+    shift = None if shift_m is None else np.asarray(shift_m, dtype=float)
+
+    # --- masked pupil pixels and the static weights E·Ψ·ΔvΔw per wavelength
+    lead = field.shape[:-2]
+    f2 = field.reshape(-1, n, n)
+    mask = np.any(f2 != 0, axis=0)
+    iv, iw = np.nonzero(mask)
+    v, w = x_m[iv], x_m[iw]
+    fm = f2[:, iv, iw]  # (n_comp, N)
+    rows = np.flatnonzero(np.any(fm != 0, axis=1))
+    fm = fm[rows]
+    dx = x_m[1] - x_m[0]
+    radius_w = np.asarray(mode_radius_in_pupil(lam, focal_length_m, mode_field_radius_m), dtype=float)
+    r2 = v**2 + w**2
+    weights = [fm * (np.sqrt(2.0 / np.pi) / wr * np.exp(-r2 / wr**2) * dx * dx) for wr in radius_w]
+
+    sigma = 1.0 / lam
+    uniform = len(lam) > 1 and np.allclose(np.diff(sigma), sigma[1] - sigma[0], rtol=1e-9, atol=0.0)
+    if basis is not None:
+        basis_m = basis[:, iv, iw]
+        if tilt is not None:  # tilt as two more "modes" with maps v, w
+            basis_m = np.vstack([basis_m, v[None, :], w[None, :]])
+        basis_t = basis_m.T  # (N, n_modes)
+
+    out = np.zeros((len(lam), f2.shape[0], n_t), dtype=complex)
+    vw = np.stack([v, w], axis=1)  # (N, 2) pixel coordinates [m]
+    kappa = (np.pi * mode_field_radius_m / focal_length_m) ** 2  # dimensionless: 1/W² = κ σ² [m⁻²]
+    step = max(1, int(chunk_elements) // max(len(v), 1))
+    for t0 in range(0, n_t if len(rows) else 0, step):
+        t1 = min(t0 + step, n_t)
+        phi = None  # OPD + tilt path [m], (N, nt)
+        if basis is not None:
+            c = coef[:, t0:t1] if tilt is None else np.vstack([coef[:, t0:t1], tilt[:, t0:t1]])
+            phi = basis_t @ c
+        elif cube is not None:
+            phi = cube[t0:t1, iv, iw].T
+            if tilt is not None:
+                phi = phi + vw @ tilt[:, t0:t1]
+        elif tilt is not None:
+            phi = vw @ tilt[:, t0:t1]
+        ydot = s2 = None
+        if shift is not None:
+            ydot = vw @ shift[:, t0:t1]  # y·δ [m²]
+            s2 = shift[0, t0:t1] ** 2 + shift[1, t0:t1] ** 2
+        # per pixel and sample: exp(i 2πσ_k Φ − 2 κ σ_k² y·δ), κσ² = 1/W² (analytic Gaussian-mode shift)
+        if phi is None and shift is None:
+            for k in range(len(lam)):
+                out[k, rows, t0:t1] = np.sum(weights[k], axis=1)[:, None]
+            continue
+        if uniform:  # recurrence over uniformly spaced wavenumbers: X_{k+1} = X_k R_k, R_{k+1} = R_k Q
+            ds = sigma[1] - sigma[0]
+            xk = _cexp(phi, 2.0 * np.pi * sigma[0], ydot, -2.0 * kappa * sigma[0] ** 2)
+            rk = _cexp(phi, 2.0 * np.pi * ds, ydot, -2.0 * kappa * (sigma[1] ** 2 - sigma[0] ** 2))
+            qk = None if shift is None else _cexp(None, 0.0, ydot, -4.0 * kappa * ds**2)
+        for k in range(len(lam)):
+            if not uniform:
+                xk = _cexp(phi, 2.0 * np.pi * sigma[k], ydot, -2.0 * kappa * sigma[k] ** 2)
+            elif k > 0:
+                np.multiply(xk, rk, out=xk)
+                if qk is not None:
+                    np.multiply(rk, qk, out=rk)
+            eta = weights[k] @ xk
+            if shift is not None:
+                eta *= np.exp(-kappa * sigma[k] ** 2 * s2)[None, :]
+            out[k, rows, t0:t1] = eta
+    out = out.reshape(lam.shape + lead + (n_t,))
+    return out[0] if scalar_lambda else out

@@ -6,7 +6,10 @@ Model (paper Sect. 3.2.4; Coudé du Foresto, Ridgway & Mariotti 1997):
   η_i^Pol(λ, t) (paper eq. 3) follows from the static exit-pupil field and the instantaneous tilt
   (the piston phase enters the fringe term below). Tilt is taken per frame (tilt changes on ≳ 10 ms
   scales, a frame is 1.25 ms); η is computed exactly at ``n_coupling_wavelengths`` wavelengths and
-  interpolated linearly in wavenumber to the spectral channels.
+  interpolated linearly in wavenumber to the spectral channels. Optionally (issue 6) the pupil field is
+  time dependent, E_i(x, t) = E_i(x) exp(i 2π/λ Δφ_i(x, t)) with Δφ_i a Noll Zernike series and a lateral
+  pupil shift; η then comes per frame from the exact overlap integral
+  (:func:`imod.fiber.coupling_amplitude_series`) instead of the tilt table.
 * The MONA-like coupler (as FLUOR): a Y coupler taps a fraction y of each fibre to the photometric
   outputs PA, PB; an X coupler with power split x combines the rest into I1 and I2 in antiphase:
   I1 = κ1A F_A + κ1B F_B + 2√(κ1A κ1B) Φ,   I2 = κ2A F_A + κ2B F_B − 2√(κ2A κ2B) Φ,
@@ -26,11 +29,13 @@ Model (paper Sect. 3.2.4; Coudé du Foresto, Ridgway & Mariotti 1997):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import xarray as xr
 from scipy import special
 
-from imod.fiber import coupling_map, interpolate_map
+from imod.fiber import coupling_amplitude_series, coupling_map, interpolate_map, zernike_pupil_basis
 from imod.io.netcdf import var
 from imod.photometry import collecting_area_m2, photon_flux_density
 
@@ -157,6 +162,48 @@ def white_light_fringe_positions(x_scans: np.ndarray, scan_scans: np.ndarray) ->
     return np.where(x1 != x0, s0 - x0 * (s1 - s0) / denom, s0)
 
 
+def _check_aberration_inputs(zernike_opd_m, zernike_noll, pupil_shift_m, path_shape) -> list[bool]:
+    """Validate the optional aberration / pupil-shift inputs; per arm, whether the exact coupling is used."""
+    n_arm, n_sim = path_shape
+    use = [False] * n_arm
+    if zernike_opd_m is not None:
+        if len(zernike_opd_m) != n_arm:
+            raise ValueError(f"zernike_opd_m has {len(zernike_opd_m)} entries; expected one per arm ({n_arm})")
+        if zernike_noll is None:
+            raise ValueError("zernike_noll = None: the Noll indices of the zernike_opd_m rows are required")
+        n_modes = len(zernike_noll)
+        for arm, c in enumerate(zernike_opd_m):
+            if c is None:
+                continue
+            shape = np.shape(c)
+            if shape != (n_modes, n_sim):
+                raise ValueError(f"zernike_opd_m[{arm}] has shape {shape}; expected ({n_modes}, {n_sim}) "
+                                 "(len(zernike_noll), simulation samples)")
+            use[arm] = True
+    if pupil_shift_m is not None:
+        if np.shape(pupil_shift_m) != (n_arm, 2, n_sim):
+            raise ValueError(f"pupil_shift_m has shape {np.shape(pupil_shift_m)}; expected ({n_arm}, 2, {n_sim})")
+        use = [True] * n_arm
+    return use
+
+
+def _exact_coupling(arm, field, xg, tilt_lab, sl, n_frames, sub, sigma_nodes, *, zernike_opd_m, zernike_noll,
+                    pupil_shift_m, magnification, aperture_diameter_m, focal_length_m, mode_field_radius_m):
+    """Complex coupling (n_nodes, 2 pol, 2 comp, n_frames) of one arm from the exact overlap integral."""
+    phase = None
+    if zernike_opd_m is not None and zernike_opd_m[arm] is not None:
+        coef = np.asarray(zernike_opd_m[arm], dtype=float)[:, sl]
+        coef = coef.reshape(len(coef), n_frames, sub).mean(axis=2)
+        radius_m = aperture_diameter_m / magnification / 2.0  # exit-pupil radius (pupil.py: D / magnification)
+        phase = (zernike_pupil_basis(list(zernike_noll), xg, radius_m), coef)
+    shift = None
+    if pupil_shift_m is not None:
+        shift = np.asarray(pupil_shift_m[arm], dtype=float)[:, sl].reshape(2, n_frames, sub).mean(axis=2)
+    return coupling_amplitude_series(field, xg, wavelength_m=1.0 / sigma_nodes, focal_length_m=focal_length_m,
+                                     mode_field_radius_m=mode_field_radius_m, phase_opd_m=phase,
+                                     tilt_exit_rad=tilt_lab, shift_m=shift)
+
+
 def synthesize_scans(*, path_opd_m: np.ndarray, tilt_rad: np.ndarray, simulation_rate_hz: float,
                      start_index: int, beams: tuple[int, int], modulation_arm: int, fields: list,
                      magnifications: list[float], aperture_diameters_m: list[float],
@@ -166,7 +213,8 @@ def synthesize_scans(*, path_opd_m: np.ndarray, tilt_rad: np.ndarray, simulation
                      n_channels: int, n_coupling_wavelengths: int, fiber_focal_length_m: float,
                      fiber_mode_field_radius_m: float, photometric_fraction: float, coupler_split: float,
                      throughput: float, quantum_efficiency: float, read_noise_e: float, gain_e_per_adu: float,
-                     photon_noise: bool, seed: int, chunk: int = 32768) -> dict:
+                     photon_noise: bool, seed: int, chunk: int = 32768, zernike_opd_m: list | None = None,
+                     zernike_noll: Sequence[int] | None = None, pupil_shift_m: np.ndarray | None = None) -> dict:
     """Synthesise a batch of VINCI scans.
 
     Parameters
@@ -196,7 +244,25 @@ def synthesize_scans(*, path_opd_m: np.ndarray, tilt_rad: np.ndarray, simulation
         Projected baseline used for the source visibility [m].
     uniform_disk_diameter_mas : float
         Source diameter (0 = point source) [mas].
+    zernike_opd_m : list of (ndarray, shape (n_modes, n_sim), or None), optional
+        Per arm, Noll Zernike coefficients of the exit-pupil OPD at the simulation rate [m rms over the
+        exit pupil, radius = aperture_diameter / (2 × magnification)], modes ``zernike_noll``; None for an
+        arm without aberration. Z2/Z3 act as tilt on top of ``tilt_rad`` (do not count tilt twice).
+    zernike_noll : sequence of int, optional
+        Noll indices (1..37) of the rows of ``zernike_opd_m`` (e.g. 4..37); required with it.
+    pupil_shift_m : ndarray, shape (n_arm, 2, n_sim), optional
+        Lateral shift (δv, δw) of each arm's exit pupil relative to the fibre-mode axis [m].
     Remaining parameters: see ``workflow/schemas/config.schema.yaml`` section ``vinci``.
+
+    Notes
+    -----
+    With none of ``zernike_opd_m``, ``pupil_shift_m`` (the default) the coupling comes from the exact
+    tilt table :func:`imod.fiber.coupling_map` with cubic interpolation (unchanged). For an arm with an
+    aberration series, or for all arms when ``pupil_shift_m`` is given, the complex coupling per frame and
+    coupling wavelength is the exact overlap integral :func:`imod.fiber.coupling_amplitude_series` of the
+    static field with the frame-mean aberration, exit-pupil tilt (sky tilt × magnification) and shift,
+    i.e. the same per-frame time resolution as the tilt table (frame 1.25 ms; Z4+ of an 8 m pupil vary
+    below ~10 Hz, the frame-mean error is checked against full-rate evaluation in the unit tests).
 
     Returns
     -------
@@ -235,11 +301,21 @@ def synthesize_scans(*, path_opd_m: np.ndarray, tilt_rad: np.ndarray, simulation
     n_lambda = photon_flux_density(magnitude_k, "K")  # photons s-1 m-2 m-1
     vis = uniform_disk_visibility(sigma, baseline_m, uniform_disk_diameter_mas)
 
+    aberrated = _check_aberration_inputs(zernike_opd_m, zernike_noll, pupil_shift_m, path_opd_m.shape)
+
     # coupling amplitudes per beam, node, frame (tilt averaged over each frame)
     eta = []
     for arm in (a, b):
         field, xg = fields[arm]
         tilt_lab = tilt_rad[arm][:, sl].reshape(2, n_frames, sub).mean(axis=2) * magnifications[arm]
+        if aberrated[arm]:
+            eta.append(_exact_coupling(arm, field, xg, tilt_lab, sl, n_frames, sub, sigma_nodes,
+                                       zernike_opd_m=zernike_opd_m, zernike_noll=zernike_noll,
+                                       pupil_shift_m=pupil_shift_m, magnification=magnifications[arm],
+                                       aperture_diameter_m=aperture_diameters_m[arm],
+                                       focal_length_m=fiber_focal_length_m,
+                                       mode_field_radius_m=fiber_mode_field_radius_m))
+            continue
         tmax = 1.05 * np.max(np.abs(tilt_lab)) + 1e-12
         grid = np.linspace(-tmax, tmax, 65)
         e = np.zeros((n_coupling_wavelengths, 2, 2, n_frames), dtype=complex)
