@@ -1,0 +1,608 @@
+"""Von Karman phase screens and frozen-flow Zernike time series of one telescope aperture.
+
+Two products:
+
+* :func:`phase_screen` - an ``n x n`` FFT phase screen [rad at the wavelength of ``r0``] with subharmonics
+  (Lane, Glindemann & Dainty 1992; in the form of Johansson & Gavel 1994 / Schmidt 2010, physics.md 1.6).
+* :func:`zernike_series` - Noll Zernike coefficients [m of OPD] of a screen translating across a circular
+  (optionally obscured) aperture at the wind speed (Taylor frozen flow), sampled at ``sample_rate_hz``:
+  the higher-order atmospheric modal disturbances (Z4...Z37) of the integrated model.
+
+Spectral representation and normalisation
+-----------------------------------------
+The phase is a sum of plane waves over cells of the spatial-frequency plane (kappa in cycles m-1),
+
+    phi(r) = Re sum_k c_k sqrt(A_k) exp(2 pi i kappa_k . r),    c_k = a_k + i b_k,  a_k, b_k ~ N(0, 1),
+
+with ``A_k`` the phase power of cell k [rad2]: ``A_k = Phi(kappa_k) dkappa_u dkappa_v`` (midpoint rule), where
+Phi = 0.022896 r0^(-5/3) (kappa^2 + L0^(-2))^(-11/6) [rad2 m2] is :func:`imod.atmosphere.von_karman_phase_psd`
+(physics.md 1.1). Then E[phi(r) phi(r')] = sum_k A_k cos(2 pi kappa_k . (r - r')), the quadrature of the
+exact covariance integral(Phi cos); on an N x N grid of step dx this is ``phi = Re(N^2 ifft2(c sqrt(A)))`` with
+dkappa = 1/(N dx) (the normalisation of Schmidt 2010 / physics.md 1.6; the real part of a non-Hermitian
+complex screen has exactly the variance sum A_k). The kappa = 0 cell is empty.
+
+Low orders (the slowly converging Kolmogorov tilt, whose variance density grows as kappa^(1/3) towards
+kappa -> 0) need two additions:
+
+* **Subharmonics** (Lane et al. 1992): the empty central cell is tiled by 3 x 3 grids of cells of side
+  dkappa / 3^p, p = 1..levels, each level's own centre being tiled by the next (the scheme of Schmidt 2010,
+  aotools ``ft_sh_phase_screen``); the last centre is left empty. These waves are not periodic on the grid.
+  The number of levels is chosen so that the Kolmogorov tilt variance omitted in the last centre
+  (1.19 (h D)^(1/3) of Noll's value for a cell of half width h [derived: integral of Phi (pi D kappa/2)^2 over
+  the disc kappa < h, over 0.898 (D/r0)^(5/3)]) is below 0.5 % for an aperture as large as the screen, or,
+  for a finite L0, until h < 0.01 / L0 (flat spectrum: the omitted power vanishes as h^4).
+* **Tilt-preserving cell weights** [derived, this module]: the midpoint rule is poor for cells whose
+  width is comparable to their distance from the origin (Phi varies by 3^(11/3) = 56 across a subharmonic
+  cell). For every cell with width / |kappa| > 0.1 (subharmonic cells, FFT cells next to the origin)
+  ``A_k = integral_cell Phi(kappa) kappa^2 d2kappa / kappa_k^2`` (8 x 8 Gauss-Legendre), which makes the cell's
+  contribution to the Zernike tilt exact (the tilt filter is proportional to kappa^2 for pi D kappa << 1).
+  Plain Lane subharmonics (3 levels, midpoint weights) give 0.73-0.83 of Noll's Kolmogorov tilt for
+  screens 4-16 D wide; with these weights and the automatic levels the ensemble tilt is within 1 % [derived:
+  exact ensemble variances of the discretisation, tests/unit/test_phasescreen.py].
+
+Square-grid anisotropy: for N dx = 4 D the ensemble Z6 (cos 2 theta astigmatism) is 6 % high, Z4 3 %, Z5 0 %
+(the four axis cells next to the origin outweigh the diagonal ones); 1.5 % for N dx = 8 D [derived]. Use
+screens >= 8 D wide where the second-order modes matter to better than 5 %.
+
+Frozen-flow strip
+-----------------
+:func:`zernike_series` never builds a square screen. In a frame with axis ``u`` along the wind and ``v``
+across, the screen is a strip of ``P = pupil_points`` pixels across (the pupil width) and ``N_u`` pixels along,
+pixel dx = D / P. Along ``u`` the frequencies are those of an FFT of length ``N_u`` (periodic, dkappa_u =
+1/(N_u dx)); across ``v`` the phase is synthesised directly on the P columns from a non-uniform set of
+frequencies: uniform cells of width 1/W (W = ``screen_width_factor`` x D, the transverse period; 1/(4 D)
+resolves the pupil-scale covariance) up to the Nyquist frequency 1/(2 dx), and, near kappa_v = 0, cells of
+width 0.095 max(K, |kappa_v|) for the rows with |kappa_u| >= K (rows grouped by octaves), so that every cell
+has width / |kappa| <= 0.1 and the midpoint rule holds; the remaining origin cell (dkappa_u x dkappa_u)
+gets the subharmonics above (levels for aperture D). Cost is O(N_u P (n_v + log N_u)) with n_v ~ 2 W/dx +
+O(100) columns, memory O(N_u P): a long strip along the wind is cheap, which a square screen of side N_u is
+not. Ensemble variances of the discretisation for P = 64: Noll's Z2..Z21 within 1.4 %, Z22..Z37 within 3 %
+(the pupil sampling); von Karman (L0 = 3 D, P = 16) Z2..Z11 within 0.1 % of the exact integral [derived].
+
+The pupil is then a P x P window on the strip; its coefficients are one matrix product of the windows at all
+integer pixel shifts with the least-squares projector of Noll modes 1..37 on the pupil pixels
+(:func:`imod.optics.zernike.zernike_basis`: unit rms over the full disc of diameter D), of which the rows in
+``noll`` are kept. All 37 are fitted whatever ``noll`` is: the modes are not exactly orthogonal on a pixel
+grid, and fitting fewer modes lets the unfitted ones bias the fitted ones (coma -5 % at P = 16 when only
+Z1..Z11 are fitted [derived]). The shift series (step dx / V in time) is interpolated to ``sample_rate_hz``
+with a cubic spline. Justification: the temporal cut-off of radial order n is about 0.3 (n + 1) V / D (Conan
+et al. 1995, physics.md 1.3 [unverified]), 2.4 V / D for n = 7 (Z29..Z36), while the shift rate is
+V / dx = P V / D = 64 V / D for P = 64: the spline interpolates signals sampled ~25 times per period at the
+cut-off (relative error ~ (2 pi f dx / V)^4 / 384 < 1e-5 there). Output rates below 2 x the modal cut-off
+alias, as real sampling would (no anti-alias filter is applied).
+
+Long intervals: one strip holds at most ``max_strip_points`` pixels along the wind (default 2^16 = 65536,
+[assumption]: peak memory ~0.35 GB at P = 64 with 34 modes). Longer runs are **chained**: independent strips
+(successive draws of the same generator), consecutive shift series cross-faded over ``4 P`` shifts (4 D of
+travel) with weights cos and sin of (pi/2) (s + 1/2) / (4 P) (sum of squares 1: the variance is preserved
+exactly; correlations across a junction are lost, i.e. no power below ~ V / (strip length)). For an 8 m
+aperture at P = 64 one strip holds 8 km of screen (the project's intervals are <= ~250 m).
+
+Geometry (as :mod:`imod.atmosphere`): pupil coordinates (x, y) = (East, North), Zernike angle theta from x
+towards y; ``wind_azimuth_deg`` is the direction the wind blows toward, from North through East, so the
+screen moves along w = (sin az, cos az) and phi(r, t) = phi0(r - V t w).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+from scipy import fft as sp_fft
+from scipy.interpolate import CubicSpline
+
+from .atmosphere import VON_KARMAN_CONSTANT
+from .optics.zernike import MAX_NOLL, zernike_basis
+
+__all__ = ["phase_screen", "zernike_series", "subharmonic_levels"]
+
+#: Cells with (largest width) / |kappa_centre| above this get tilt-preserving Gauss-Legendre weights
+#: (midpoint error for kappa^(-5/3) is ~ 0.25 % at 0.1) [derived].
+_CELL_RATIO_EXACT = 0.1
+#: Gauss-Legendre order per axis of the cell integrals.
+_GL_ORDER = 8
+#: Width / left edge of the non-uniform strip columns (width / centre <= 2 r / (2 + r) < 0.1).
+_COLUMN_WIDTH_RATIO = 0.095
+#: Target fraction of the Kolmogorov Z-tilt variance left in the innermost (empty) subharmonic cell.
+_TILT_OMISSION_TARGET = 0.005
+#: Coefficient of the omitted fraction: 1.5 pi^3 C / 0.898 (D/r0 units) = 1.186 [derived, module docstring].
+_TILT_OMISSION_COEFF = 1.5 * np.pi**3 * VON_KARMAN_CONSTANT / (2 * 0.4489)
+_MAX_LEVELS = 20
+#: Rows of the strip synthesised at once (bounds the temporary arrays).
+_ROW_CHUNK = 4096
+#: Windows projected at once.
+_WINDOW_CHUNK = 512
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_ORDER)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# validation
+# ----------------------------------------------------------------------------------------------------------
+def _positive(name: str, value) -> float:
+    try:
+        if isinstance(value, str | bytes):
+            raise TypeError
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+    return v
+
+
+def _kappa0(outer_scale_m) -> float:
+    """1/L0 [cycles m-1]; 0 for Kolmogorov (``None`` or ``inf``)."""
+    if outer_scale_m is None:
+        return 0.0
+    try:
+        if isinstance(outer_scale_m, str | bytes):
+            raise TypeError
+        L0 = float(outer_scale_m)
+    except (TypeError, ValueError):
+        raise ValueError(f"outer_scale_m must be None, inf or a positive number [m], got {outer_scale_m!r}") \
+            from None
+    if np.isinf(L0) and L0 > 0:
+        return 0.0
+    if not np.isfinite(L0) or L0 <= 0:
+        raise ValueError(f"outer_scale_m must be None, inf or a positive number [m], got {outer_scale_m!r}")
+    return 1.0 / L0
+
+
+def _integer(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _generator(rng) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool) and rng >= 0:
+        return np.random.default_rng(int(rng))
+    raise ValueError(f"rng must be a numpy.random.Generator or a non-negative int seed, got {rng!r}")
+
+
+def _levels_argument(subharmonics) -> int | None:
+    """``True`` -> automatic (None), ``False`` -> 0, int >= 0 -> that many levels."""
+    if isinstance(subharmonics, bool | np.bool_):
+        return None if subharmonics else 0
+    if isinstance(subharmonics, int | np.integer) and 0 <= subharmonics <= _MAX_LEVELS:
+        return int(subharmonics)
+    raise ValueError(f"subharmonics must be True, False or a number of levels 0..{_MAX_LEVELS}, "
+                     f"got {subharmonics!r}")
+
+
+# ----------------------------------------------------------------------------------------------------------
+# spectral cells
+# ----------------------------------------------------------------------------------------------------------
+def _psd(k2: np.ndarray, r0_m: float, kappa0: float) -> np.ndarray:
+    """Von Karman phase PSD [rad2 m2] at squared spatial frequency k2 [cycles2 m-2] (physics.md 1.1)."""
+    return VON_KARMAN_CONSTANT * r0_m ** (-5.0 / 3.0) * (k2 + kappa0**2) ** (-11.0 / 6.0)
+
+
+def _cell_power(ku, kv, wu, wv, *, r0_m: float, kappa0: float) -> np.ndarray:
+    """Phase power A [rad2] of cells centred at (ku, kv) [cycles m-1] with widths (wu, wv), broadcast.
+
+    Midpoint Phi(kappa_c) wu wv where max(wu, wv) / |kappa_c| <= 0.1; elsewhere the tilt-preserving weight
+    integral_cell Phi kappa^2 / kappa_c^2 (Gauss-Legendre 8 x 8). Cells centred at the origin must not occur.
+    """
+    ku, kv, wu, wv = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (ku, kv, wu, wv)))
+    k2 = ku**2 + kv**2
+    out = _psd(k2, r0_m, kappa0) * wu * wv
+    close = np.maximum(wu, wv) ** 2 > (_CELL_RATIO_EXACT**2) * k2
+    if np.any(close):
+        cu, cv, du, dv, c2 = (a[close][:, None, None] for a in (ku, kv, wu, wv, k2))
+        qu = cu + 0.5 * du * _GL_X[None, :, None]
+        qv = cv + 0.5 * dv * _GL_X[None, None, :]
+        q2 = qu**2 + qv**2
+        weights = 0.25 * _GL_W[None, :, None] * _GL_W[None, None, :]
+        mean = np.sum(weights * _psd(q2, r0_m, kappa0) * q2, axis=(1, 2))
+        out[close] = mean / c2[:, 0, 0] * du[:, 0, 0] * dv[:, 0, 0]
+    return out
+
+
+def subharmonic_levels(cell_size_cpm: float, aperture_m: float, outer_scale_m=None) -> int:
+    """Number of subharmonic levels for an empty origin cell of side ``cell_size_cpm`` [cycles m-1].
+
+    Smallest p with 1.19 (h_p D)^(1/3) <= 0.005, h_p = cell / (2 3^p) the half width of the innermost cell
+    (the Kolmogorov tilt variance left out, as a fraction of Noll's 0.898 (D/r0)^(5/3), module docstring),
+    or, for a finite L0, h_p <= 0.01 / L0; at most 20.
+
+    Parameters
+    ----------
+    cell_size_cpm : float
+        Side of the origin cell of the FFT grid, 1/(N dx) [cycles m-1] (the larger side for a rectangle).
+    aperture_m : float
+        Largest aperture [m] whose tilt must be right (the screen side for :func:`phase_screen`).
+    outer_scale_m : float or None
+        Outer scale L0 [m]; ``None`` is Kolmogorov.
+
+    Returns
+    -------
+    int
+        Number of levels (0..20).
+    """
+    cell = _positive("cell_size_cpm", cell_size_cpm)
+    D = _positive("aperture_m", aperture_m)
+    kappa0 = _kappa0(outer_scale_m)
+    for p in range(_MAX_LEVELS + 1):
+        h = 0.5 * cell / 3.0**p
+        if _TILT_OMISSION_COEFF * (h * D) ** (1.0 / 3.0) <= _TILT_OMISSION_TARGET or h <= 0.01 * kappa0:
+            return p
+    return _MAX_LEVELS
+
+
+def _subharmonic_cells(cell_u: float, cell_v: float, levels: int, *, r0_m: float, kappa0: float):
+    """Frequencies (ku, kv) [cycles m-1] and powers [rad2] of the nested 3 x 3 subharmonic grids.
+
+    Level p = 1..levels: the 8 non-central cells of side (cell_u, cell_v) / 3^p around the origin.
+    """
+    i, j = np.meshgrid([-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], indexing="ij")
+    ring = (i != 0) | (j != 0)
+    i, j = i[ring], j[ring]
+    scale = 3.0 ** -np.arange(1, levels + 1)
+    du = (cell_u * scale)[:, None] * np.ones_like(i)
+    dv = (cell_v * scale)[:, None] * np.ones_like(j)
+    ku, kv = (du * i).ravel(), (dv * j).ravel()
+    power = _cell_power(ku, kv, du.ravel(), dv.ravel(), r0_m=r0_m, kappa0=kappa0)
+    return ku, kv, power
+
+
+def _expm1i(theta: np.ndarray) -> np.ndarray:
+    """exp(i theta) - 1 without cancellation: 2 i sin(theta/2) exp(i theta/2)."""
+    return 2j * np.sin(0.5 * theta) * np.exp(0.5j * theta)
+
+
+def _plane_waves(coeff, ku, kv, u_m, v_m) -> np.ndarray:
+    """Re sum_w coeff_w [exp(2 pi i (ku_w u + kv_w v)) - 1] on the grid u (rows) x v (columns) [rad].
+
+    The -1 removes each wave's (large, for deep levels) piston; separable evaluation with
+    e^(i(a+b)) - 1 = (e^(ia) - 1)(e^(ib) - 1) + (e^(ia) - 1) + (e^(ib) - 1), the exponentials computed once
+    per distinct frequency.
+    """
+    if coeff.size == 0:
+        return np.zeros((u_m.size, v_m.size))
+    ku_unique, ku_index = np.unique(ku, return_inverse=True)
+    kv_unique, kv_index = np.unique(kv, return_inverse=True)
+    eu = _expm1i(2.0 * np.pi * np.outer(u_m, ku_unique))[:, ku_index]  # (n_u, n_w)
+    ev = _expm1i(2.0 * np.pi * np.outer(v_m, kv_unique))[:, kv_index]  # (n_v, n_w)
+    total = (eu * coeff) @ ev.T + (eu @ coeff)[:, None] + (ev @ coeff)[None, :]
+    return total.real
+
+
+def _complex_normal(rng: np.random.Generator, shape) -> np.ndarray:
+    z = rng.standard_normal((*shape, 2))
+    return z[..., 0] + 1j * z[..., 1]
+
+
+# ----------------------------------------------------------------------------------------------------------
+# square screen
+# ----------------------------------------------------------------------------------------------------------
+def phase_screen(n: int, dx_m: float, *, r0_m: float, outer_scale_m: float | None = None, rng,
+                 subharmonics: bool | int = True) -> np.ndarray:
+    """Square von Karman phase screen [rad at the wavelength of ``r0_m``] by the FFT method + subharmonics.
+
+    phi = Re(N^2 ifft2(c sqrt(A))) + subharmonics, c complex standard normal (E|c|^2 = 2), A the cell power
+    Phi(kappa) dkappa^2 with Phi = 0.022896 r0^(-5/3) (kappa^2 + L0^(-2))^(-11/6) and dkappa = 1/(N dx)
+    (physics.md 1.1, 1.6), so that E[phi(r) phi(r')] = sum A cos(2 pi kappa.(r - r')); tilt-preserving weights
+    near the origin and Lane et al. (1992) subharmonics as described in the module docstring. The screen
+    mean is not constrained (piston is meaningless for Kolmogorov); each subharmonic wave is written as
+    Re c (exp(i 2 pi kappa.r) - 1), zero at the screen centre, so its (large) piston never enters.
+
+    Parameters
+    ----------
+    n : int
+        Screen side [pixels], >= 2.
+    dx_m : float
+        Pixel pitch [m].
+    r0_m : float
+        Fried parameter [m] at the wavelength for which the phase is wanted.
+    outer_scale_m : float or None
+        Outer scale L0 [m]; ``None`` (or ``inf``) is Kolmogorov.
+    rng : numpy.random.Generator or int
+        Random source (an int seeds ``numpy.random.default_rng``). Draws: 2 n^2 normals for the FFT cells,
+        then 16 per subharmonic level.
+    subharmonics : bool or int
+        ``True``: automatic number of levels (:func:`subharmonic_levels` with the screen side as aperture);
+        ``False``/0: none; an int: that many levels.
+
+    Returns
+    -------
+    numpy.ndarray
+        Phase [rad], shape (n, n); axis 0 is x, axis 1 is y, pixel (i, j) at ((i - n/2) dx, (j - n/2) dx).
+    """
+    n = _integer("n", n, 2)
+    dx = _positive("dx_m", dx_m)
+    r0 = _positive("r0_m", r0_m)
+    kappa0 = _kappa0(outer_scale_m)
+    levels = _levels_argument(subharmonics)
+    rng = _generator(rng)
+
+    dk = 1.0 / (n * dx)
+    k = sp_fft.fftfreq(n, dx)
+    ku, kv = np.meshgrid(k, k, indexing="ij")
+    origin = (ku == 0) & (kv == 0)
+    power = _cell_power(np.where(origin, dk, ku), kv, dk, dk, r0_m=r0, kappa0=kappa0)
+    power[origin] = 0.0
+    c = _complex_normal(rng, (n, n)) * np.sqrt(power)
+    screen = (n * n * sp_fft.ifft2(c, workers=1)).real
+    if levels is None:
+        levels = subharmonic_levels(dk, n * dx, outer_scale_m)
+    if levels:
+        su, sv, sp = _subharmonic_cells(dk, dk, levels, r0_m=r0, kappa0=kappa0)
+        coeff = _complex_normal(rng, sp.shape) * np.sqrt(sp)
+        x = (np.arange(n) - n / 2) * dx
+        screen += _plane_waves(coeff, su, sv, x, x)
+    return screen
+
+
+# ----------------------------------------------------------------------------------------------------------
+# frozen-flow strip
+# ----------------------------------------------------------------------------------------------------------
+class _StripSpectrum:
+    """Cells of the strip screen: FFT rows along the wind x non-uniform columns across it.
+
+    Rows: ``ku`` (n_u,) [cycles m-1] in FFT order, width ``du`` = 1/(n_u dx). Columns (per group of rows):
+    uniform cells of width 1/W (W = width_factor x pupil width) where width/|kappa_v| <= 0.1; below that,
+    cells of width 0.095 max(K, |kappa_v|) (log-spaced above K) down to a central cell [-b, b], where rows are
+    grouped by octaves of |ku| / du, K is the group's smallest |ku| and b = max(du/2, 0.05 K): every cell
+    keeps width/|kappa| <= 0.1, and high rows need few columns. The origin cell
+    (du x du, row 0) is empty and carries the subharmonics ``sub_ku``, ``sub_kv``, ``sub_power``.
+    """
+
+    def __init__(self, n_u: int, n_across: int, dx: float, *, r0_m: float, kappa0: float, width_factor: float,
+                 levels: int | None, aperture_m: float):
+        self.r0, self.kappa0 = r0_m, kappa0
+        self.n_u = n_u
+        self.du = 1.0 / (n_u * dx)
+        self.ku = sp_fft.fftfreq(n_u, dx)
+        n_wide = max(2, int(round(width_factor * n_across)))
+        n_wide += n_wide % 2
+        dv0 = 1.0 / (n_wide * dx)
+        m_split = min(int(np.ceil(1.0 / _CELL_RATIO_EXACT)), n_wide // 2)
+        uniform = np.arange(m_split + 1, n_wide // 2 + 1, dtype=float) * dv0
+        split = (m_split + 0.5) * dv0 if m_split < n_wide // 2 else 0.5 / dx
+        index = np.abs(np.rint(self.ku / self.du)).astype(np.int64)
+        group = np.where(index == 0, 0, np.floor(np.log2(np.maximum(index, 1))).astype(np.int64) + 1)
+        self.groups = []
+        for g in np.unique(group):
+            k_min = 0.0 if g == 0 else 2.0 ** (g - 1) * self.du
+            kv, dv = self._columns(k_min, split, uniform, dv0, nyquist=n_wide // 2 * dv0)
+            self.groups.append((np.flatnonzero(group == g), kv, dv))
+        if levels is None:
+            levels = subharmonic_levels(self.du, aperture_m, None if kappa0 == 0 else 1.0 / kappa0)
+        self.sub_ku, self.sub_kv, self.sub_power = _subharmonic_cells(self.du, self.du, levels, r0_m=r0_m,
+                                                                      kappa0=kappa0)
+
+    def _columns(self, k_min: float, split: float, uniform: np.ndarray, dv0: float, nyquist: float):
+        """Column centres and widths [cycles m-1] for rows with |ku| >= k_min.
+
+        Central cell [-b, b], b = max(du/2, 0.05 k_min); then cells of width 0.095 max(k_min, edge) up to
+        ``split`` (so width/|kappa| <= 0.1 in every cell; log-spaced for edge > k_min); uniform cells beyond.
+        """
+        b = min(max(0.5 * self.du, 0.5 * _CELL_RATIO_EXACT * k_min), split)
+        edges = [b]
+        while edges[-1] < split * (1.0 - 1e-12):
+            edges.append(min(split, edges[-1] + _COLUMN_WIDTH_RATIO * max(k_min, edges[-1])))
+        edges = np.asarray(edges)
+        k_in, w_in = 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
+        kv = np.concatenate((k_in, uniform))
+        wv = np.concatenate((w_in, np.full(uniform.size, dv0)))
+        keep = ~np.isclose(kv, nyquist) if uniform.size else np.ones(kv.size, bool)  # Nyquist column once
+        return (np.concatenate((-kv[::-1], [0.0], kv[keep])),
+                np.concatenate((wv[::-1], [2.0 * b], wv[keep])))
+
+    def blocks(self):
+        """Yield ``(rows, kv, power)``: row indices, column centres [cycles m-1] and cell powers [rad2].
+
+        ``power`` has shape (rows.size, kv.size); the origin cell is 0. Blocks come in a fixed order (the
+        order of the random draws).
+        """
+        for rows, kv, dv in self.groups:
+            for start in range(0, rows.size, _ROW_CHUNK):
+                r = rows[start:start + _ROW_CHUNK]
+                ku = self.ku[r][:, None]
+                origin = (ku == 0) & (kv[None, :] == 0)
+                power = _cell_power(np.where(origin, self.du, ku), kv[None, :], self.du, dv[None, :],
+                                    r0_m=self.r0, kappa0=self.kappa0)
+                power[origin] = 0.0
+                yield r, kv, power
+
+
+def _strip(spec: _StripSpectrum, v_m: np.ndarray, dx: float, rng: np.random.Generator) -> np.ndarray:
+    """Real strip phase [rad], shape (n_u, v_m.size): rows along the wind, pixel i at u = (i - n_u/2) dx."""
+    h = np.zeros((spec.n_u, v_m.size), dtype=complex)  # along-wind spectrum (FFT order) on the v columns
+    for rows, kv, power in spec.blocks():
+        ev = np.exp(2j * np.pi * np.outer(kv, v_m))
+        h[rows] = (_complex_normal(rng, power.shape) * np.sqrt(power)) @ ev
+    strip = sp_fft.ifft(h, axis=0, overwrite_x=True, workers=1).real * spec.n_u
+    coeff = _complex_normal(rng, spec.sub_power.shape) * np.sqrt(spec.sub_power)
+    u_m = (np.arange(spec.n_u) - spec.n_u / 2) * dx
+    strip += _plane_waves(coeff, spec.sub_ku, spec.sub_kv, u_m, v_m)
+    return strip
+
+
+def _pupil_projector(n_px: int, obscuration_ratio: float, n_fit: int, azimuth_deg: float):
+    """Least-squares projector of Noll modes 1..n_fit on the pupil pixels of a P x P window.
+
+    Window pixel (a, b) sits at (u, v) = ((a + 1/2 - P/2), (b + 1/2 - P/2)) dx in the wind frame; its sky
+    position is (East, North) = u w + v p with w = (sin az, cos az), p = (cos az, -sin az).
+
+    Returns
+    -------
+    pixels : numpy.ndarray
+        Flat indices a P + b of the pupil pixels.
+    projector : numpy.ndarray
+        Shape (n_fit, n_pixels): coefficients = projector @ values.
+    """
+    c = (np.arange(n_px) + 0.5 - n_px / 2) / (n_px / 2)  # units of the pupil radius
+    u, v = np.meshgrid(c, c, indexing="ij")
+    rho = np.hypot(u, v)
+    inside = (rho <= 1.0) & (rho >= obscuration_ratio)
+    az = np.deg2rad(azimuth_deg)
+    east = u * np.sin(az) + v * np.cos(az)
+    north = u * np.cos(az) - v * np.sin(az)
+    basis = zernike_basis(n_fit, east[inside], north[inside])
+    return np.flatnonzero(inside.ravel()), np.linalg.pinv(basis)
+
+
+def _shift_series(strip: np.ndarray, pixels: np.ndarray, projector: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Projections of the P x P windows starting at rows 0..n_nodes-1, shape (n_fit, n_nodes)."""
+    n_v = strip.shape[1]
+    strip = np.ascontiguousarray(strip)
+    windows = np.lib.stride_tricks.as_strided(strip, shape=(n_nodes, n_v * n_v),
+                                              strides=(strip.strides[0], strip.strides[1]), writeable=False)
+    out = np.empty((projector.shape[0], n_nodes))
+    for start in range(0, n_nodes, _WINDOW_CHUNK):
+        stop = min(start + _WINDOW_CHUNK, n_nodes)
+        out[:, start:stop] = projector @ windows[start:stop][:, pixels].T
+    return out
+
+
+def _noll_list(noll) -> list[int]:
+    message = f"noll must be a non-empty sequence of distinct Noll indices in 1..{MAX_NOLL}, got {noll!r}"
+    if isinstance(noll, str | bytes) or not isinstance(noll, Iterable):
+        raise ValueError(message)
+    modes = list(noll)
+    if not modes or len(set(modes)) != len(modes) or any(
+            isinstance(j, bool) or not isinstance(j, int | np.integer) or not 1 <= j <= MAX_NOLL for j in modes):
+        raise ValueError(message)
+    return [int(j) for j in modes]
+
+
+def zernike_series(*, diameter_m: float, obscuration_ratio: float = 0.0, r0_m: float, r0_wavelength_m: float,
+                   wind_speed_m_s: float, wind_azimuth_deg: float = 0.0, outer_scale_m: float | None = None,
+                   sample_rate_hz: float, n_samples: int, noll=range(4, 38), seed: int, pupil_points: int = 64,
+                   screen_width_factor: float = 4.0, subharmonics: bool | int = True,
+                   max_strip_points: int = 2**16) -> np.ndarray:
+    """Frozen-flow Noll Zernike coefficient time series [m of OPD] of one aperture.
+
+    A von Karman screen (r0 at ``r0_wavelength_m``, outer scale L0) translates across the pupil at
+    ``wind_speed_m_s`` toward ``wind_azimuth_deg`` (Taylor frozen flow); its phase is fitted (least squares
+    over the pupil pixels, modes 1..max(noll)) with unit-rms Noll Zernikes on the full disc of diameter D,
+    and converted to OPD, coefficient [m] = a_j [rad] lambda / (2 pi): achromatic, since r0^(-5/3) scales
+    as lambda^(-2). Method, normalisation, interpolation and chaining: module docstring.
+
+    Parameters
+    ----------
+    diameter_m : float
+        Aperture diameter D [m] (the Zernike normalisation radius is D/2).
+    obscuration_ratio : float
+        Central obscuration diameter / D, 0 <= eps < 1 (pixels with rho < eps are excluded from the fit;
+        the modes are still the unit-disc Zernikes).
+    r0_m : float
+        Fried parameter [m] at ``r0_wavelength_m``.
+    r0_wavelength_m : float
+        Wavelength [m] of ``r0_m``.
+    wind_speed_m_s : float
+        Wind speed V [m s-1], > 0.
+    wind_azimuth_deg : float
+        Direction the wind blows toward [deg], from North through East.
+    outer_scale_m : float or None
+        Outer scale L0 [m]; ``None`` (or ``inf``) is Kolmogorov.
+    sample_rate_hz : float
+        Output sample rate [Hz]; sample k is at t = k / sample_rate_hz.
+    n_samples : int
+        Number of output samples, >= 1.
+    noll : iterable of int
+        Noll indices (1..37, distinct) of the output rows, in this order. Default Z4..Z37 (34 modes).
+    seed : int
+        Seed of ``numpy.random.default_rng``; the same arguments and seed give bitwise-identical output.
+    pupil_points : int
+        Pixels across the pupil P (>= 8); the screen pitch is dx = D / P, the shift step in time dx / V.
+    screen_width_factor : float
+        Transverse period of the strip in units of D (>= 2; default 4).
+    subharmonics : bool or int
+        Subharmonics of the strip's origin cell: ``True`` automatic (:func:`subharmonic_levels` with
+        aperture D), ``False``/0 none, or a number of levels.
+    max_strip_points : int
+        Most pixels of one strip along the wind (>= 8 P); longer runs chain independent strips.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (len(noll), n_samples): Zernike coefficients [m of OPD] (rms over the unit disc).
+    """
+    D = _positive("diameter_m", diameter_m)
+    try:
+        if isinstance(obscuration_ratio, str | bytes):
+            raise TypeError
+        eps = float(obscuration_ratio)
+    except (TypeError, ValueError):
+        eps = np.nan
+    if not 0.0 <= eps < 1.0:
+        raise ValueError(f"obscuration_ratio must be in [0, 1), got {obscuration_ratio!r}")
+    r0 = _positive("r0_m", r0_m)
+    lam = _positive("r0_wavelength_m", r0_wavelength_m)
+    V = _positive("wind_speed_m_s", wind_speed_m_s)
+    try:
+        if isinstance(wind_azimuth_deg, str | bytes):
+            raise TypeError
+        az = float(wind_azimuth_deg)
+    except (TypeError, ValueError):
+        az = np.nan
+    if not np.isfinite(az):
+        raise ValueError(f"wind_azimuth_deg must be a finite angle [deg], got {wind_azimuth_deg!r}")
+    kappa0 = _kappa0(outer_scale_m)
+    fs = _positive("sample_rate_hz", sample_rate_hz)
+    n_samples = _integer("n_samples", n_samples, 1)
+    modes = _noll_list(noll)
+    seed = _integer("seed", seed, 0)
+    P = _integer("pupil_points", pupil_points, 8)
+    width = _positive("screen_width_factor", screen_width_factor)
+    if width < 2.0:
+        raise ValueError(f"screen_width_factor must be >= 2 (transverse period in units of D), got {width!r}")
+    levels = _levels_argument(subharmonics)
+    max_points = _integer("max_strip_points", max_strip_points, 8 * P)
+
+    dx = D / P
+    margin = 3  # extra shift nodes at each end, keeps the spline's end conditions away from the output
+    duration_s = (n_samples - 1) / fs
+    n_nodes = int(np.ceil(duration_s * V / dx - 1e-9)) + 2 * margin + 1
+    pixels, projector = _pupil_projector(P, eps, MAX_NOLL, az)
+    projector = projector[[j - 1 for j in modes]]
+    n_fit = len(modes)
+    v_m = (np.arange(P) + 0.5 - P / 2) * dx
+    rng = np.random.default_rng(seed)
+
+    # segment lengths in shift nodes (chaining when one strip is not enough)
+    overlap = 4 * P
+    per_strip = max_points - P + 1
+    segments = []
+    if n_nodes <= per_strip:
+        segments.append(n_nodes)
+    else:
+        remaining = n_nodes
+        while remaining > 0:
+            take = min(per_strip, remaining + (overlap if segments else 0))
+            take = max(take, overlap + 1)
+            segments.append(take)
+            remaining -= take - (overlap if len(segments) > 1 else 0)
+    nodes = np.empty((n_fit, n_nodes))
+    position = 0
+    spectra: dict[int, _StripSpectrum] = {}
+    for k, seg in enumerate(segments):
+        n_u = max(sp_fft.next_fast_len(seg + P - 1), sp_fft.next_fast_len(int(np.ceil(width * P))))
+        if n_u not in spectra:
+            spectra[n_u] = _StripSpectrum(n_u, P, dx, r0_m=r0, kappa0=kappa0, width_factor=width, levels=levels,
+                                          aperture_m=D)
+        strip = _strip(spectra[n_u], v_m, dx, rng)
+        # window rows R = seg-1 .. 0 are shift nodes 0 .. seg-1 (the screen moves toward +u)
+        series = _shift_series(strip, pixels, projector, seg)[:, ::-1]
+        if k == 0:
+            nodes[:, :seg] = series
+            position = seg
+        else:
+            start = position - overlap
+            ramp = 0.5 * np.pi * (np.arange(overlap) + 0.5) / overlap
+            blend = nodes[:, start:position] * np.cos(ramp) + series[:, :overlap] * np.sin(ramp)
+            nodes[:, start:position] = blend
+            end = min(n_nodes, start + seg)
+            nodes[:, position:end] = series[:, overlap:overlap + end - position]
+            position = end
+    nodes *= lam / (2.0 * np.pi)  # rad at lambda -> m of OPD
+
+    t_nodes = (np.arange(n_nodes) - margin) * dx / V
+    t_out = np.arange(n_samples) / fs
+    return CubicSpline(t_nodes, nodes, axis=1)(t_out)
