@@ -27,3 +27,5 @@ rule all:
         expand("results/cases/{case}/vinci.fits", case=CASES),
         # with a campaign (--configfile config/campaigns/<name>.yaml): its report instead of the default one
         CAMPAIGN_TARGETS if CAMPAIGN else "results/report/index.html",
+        # integrated-model cases (issue 6): their report page (block diagram, PSDs, coupling)
+        [f"results/cases/{c}/integrated_report.html" for c in CASES if is_integrated(CASES[c])],

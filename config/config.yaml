@@ -241,6 +241,7 @@ source:
   dec_deg: -16.716116
   magnitude_k: -1.39
   magnitude_h: -1.39
+  magnitude_v: -1.46                      # SIMBAD (tip/tilt sensor, visible)
   uniform_disk_diameter_mas: 0.0
 
 observation:
@@ -254,6 +255,9 @@ atmosphere:
   outer_scale_m: null                     # paper: Kolmogorov statistics (L0 -> infinity)
   min_series_duration_s: 65.0             # periodic series >> 1/f1 = 1/(0.2 V/B) ~ 25 s (physics.md 1.2)
   seed: 20020822
+  phase_screen:                           # integrated-model cases only (imod.phasescreen)
+    max_noll: 37                          # issue 6 / paper: higher-order modes up to N = 37
+    pupil_points: 64                      # screen step D/64 (12.5 cm on a UT)
 
 control:
   simulation_rate_hz: 4000.0              # 5 sub-samples per 800 Hz VINCI frame
@@ -262,6 +266,21 @@ control:
   reference_arm: 1                        # I1 delay line stays on its model; G0's DL corrects
   acquisition: true
   seed: 7
+  model: auto                             # integrated model for cases whose arms have a structure model (UTs)
+  tiptilt:                                # fast tip/tilt at the Coude focus (STRAP-like), UT: M2, AT: M6
+    sensor_rate_hz: 1000.0                # assumption (STRAP APD quad cells sample up to kHz rates)
+    latency_samples: 1
+    gain: 0.35                            # integrator: PM 55 deg, GM 8.6 dB, crossover 55 Hz (loops.loop_models)
+    actuator_frequency_hz: 200.0          # assumption: M2 tip/tilt mechanism, 2nd order
+    actuator_damping: 0.7                 # assumption
+    wavelength_m: 0.55e-6                 # visible sensor (V band)
+    bandwidth_m: 0.09e-6                  # Johnson V width (Bessell 1990)
+    throughput: 0.1                       # assumption: Coude train + dichroic + APD QE
+    noise: true
+  lateral_pupil:                          # (dv, dw) sensed in the lab, acting on M10
+    sensor_rate_hz: 10.0                  # assumption
+    latency_samples: 1
+    gain: 0.0                             # issue 6: zero gain by default, as at the real VLTI
   delay_line:
     piezo_frequency_hz: 300.0             # assumption (physics.md 4.2: no public transfer function)
     piezo_damping: 0.7
@@ -327,3 +346,18 @@ cases:
     control: {fringe_tracking: false}
   fringe_tracking:
     control: {fringe_tracking: true}
+  # Issue 6: the integrated model on a UT pair (U1-U3, 102 m): structure (wind + seismic) through the LOMs,
+  # fast tip/tilt on M2, lateral pupil (gain 0), fringe tracking; VINCI on the time-dependent pupil fields
+  ut_pair:
+    array:
+      arms:
+        - {station: U1, telescope: UT}
+        - {station: U3, telescope: UT}
+    control: {fringe_tracking: true}
+  # the same with the fast tip/tilt loop open (gain 0): coupling efficiency without tip/tilt correction
+  ut_pair_tiptilt_off:
+    array:
+      arms:
+        - {station: U1, telescope: UT}
+        - {station: U3, telescope: UT}
+    control: {fringe_tracking: true, tiptilt: {gain: 0.0}}

@@ -19,7 +19,13 @@ def _cfg(name="config.yaml"):
 @pytest.mark.parametrize("name", ["config.yaml", "test.yaml"])
 def test_shipped_configs_are_valid(name):
     cases = resolve_cases(_cfg(name), SCHEMA, root=ROOT)
-    assert set(cases) == {"no_fringe_tracking", "fringe_tracking"}
+    paper = {"no_fringe_tracking", "fringe_tracking"}
+    # the default config adds the integrated-model UT pair (issue 6), with the tip/tilt loop on and off
+    assert set(cases) == (paper | {"ut_pair", "ut_pair_tiptilt_off"} if name == "config.yaml" else paper)
+    if name == "config.yaml":
+        assert [a["telescope"] for a in cases["ut_pair"]["array"]["arms"]] == ["UT", "UT"]
+        assert cases["ut_pair_tiptilt_off"]["control"]["tiptilt"]["gain"] == 0.0
+        assert cases["ut_pair"]["control"]["tiptilt"]["gain"] > 0
     assert cases["no_fringe_tracking"]["control"]["fringe_tracking"] is False
     assert cases["fringe_tracking"]["control"]["fringe_tracking"] is True
     # defaults filled from the schema

@@ -17,6 +17,8 @@ ZERO_POINTS = {
     # band: (F_lambda of a 0-mag star [W m^-2 m^-1], isophotal wavelength [m]); Cohen et al. 2003
     "K": (4.283e-14 * 1e4 * 1e6, 2.159e-6),
     "H": (1.133e-13 * 1e4 * 1e6, 1.662e-6),
+    # Johnson V: 3.631e-9 erg s^-1 cm^-2 A^-1 at 0.545 um (Bessell, Castelli & Plez 1998, A&A 333, 231, Table A2)
+    "V": (3.631e-9 * 1e-7 / 1e-4 / 1e-10, 0.545e-6),
 }
 
 

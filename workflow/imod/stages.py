@@ -68,9 +68,12 @@ def series_length(duration_s: float, min_series_duration_s: float, rate_hz: floa
 
 
 def disturbances_stage(geometry: xr.Dataset, *, atmosphere: dict, aperture_diameters_m: list[float],
-                       simulation_rate_hz: float, duration_s: float, structure: dict | None = None) -> xr.Dataset:
+                       simulation_rate_hz: float, duration_s: float, structure: dict | None = None,
+                       phase_screen: dict | None = None) -> xr.Dataset:
     """Atmospheric piston (correlated across arms) and tip/tilt per arm at the simulation rate; with
-    ``structure`` (arms whose telescope type has a structure model) also wind forces and ground acceleration."""
+    ``structure`` (arms whose telescope type has a structure model) also wind forces and ground acceleration;
+    with ``phase_screen`` (integrated model) the higher-order Zernike series Z4..Z<max_noll> per arm from moving
+    von Kármán phase screens (``zernike_opd`` (arm, noll, time) [m])."""
     from imod.disturbances import atmospheric_disturbances
 
     n_samples = series_length(duration_s, atmosphere["min_series_duration_s"], simulation_rate_hz)
@@ -84,7 +87,41 @@ def disturbances_stage(geometry: xr.Dataset, *, atmosphere: dict, aperture_diame
     if structure is not None:
         from imod.structure.disturbances import add_structural_disturbances
 
-        ds = add_structural_disturbances(ds, **structure, sample_rate_hz=simulation_rate_hz, n_samples=n_samples)
+        # preroll (integrated model): the structure starts in its stationary response at t = 0 (8 s > 5 decay
+        # times 1/(zeta omega) of the 2 %-damped modes above 2.5 Hz); no preroll for the other cases
+        pre = int(round(8.0 * simulation_rate_hz)) if phase_screen is not None else 0
+        ds = add_structural_disturbances(ds, **structure, sample_rate_hz=simulation_rate_hz, n_samples=n_samples,
+                                         preroll_samples=min(pre, n_samples - n_keep))
+    if phase_screen is not None:
+        ds = add_phase_screen_zernikes(ds, atmosphere=atmosphere, aperture_diameters_m=aperture_diameters_m,
+                                       simulation_rate_hz=simulation_rate_hz, **phase_screen)
+    return ds
+
+
+def add_phase_screen_zernikes(ds: xr.Dataset, *, atmosphere: dict, aperture_diameters_m: list[float],
+                              obscuration_ratios: list[float], simulation_rate_hz: float, max_noll: int = 37,
+                              pupil_points: int = 64, code: str = "") -> xr.Dataset:
+    """Add ``zernike_opd`` (arm, noll, time) [m]: Noll Z4..Z<max_noll> of a frozen-flow von Kármán screen moving
+    across each aperture (independent screens per arm, seed ``atmosphere.seed + 7919 (arm + 1)``: the
+    higher-order modes of apertures tens of metres apart are nearly uncorrelated — the correlated piston and
+    tilt come from the multi-aperture cross-spectral model). ``code`` only triggers reruns."""
+    from imod.phasescreen import zernike_series
+
+    noll = list(range(4, int(max_noll) + 1))
+    n_t = ds.sizes["time"]
+    out = np.empty((len(aperture_diameters_m), len(noll), n_t))
+    for a, (d, obs) in enumerate(zip(aperture_diameters_m, obscuration_ratios, strict=True)):
+        out[a] = zernike_series(diameter_m=d, obscuration_ratio=obs, r0_m=atmosphere["r0_m"],
+                                r0_wavelength_m=atmosphere["r0_wavelength_m"],
+                                wind_speed_m_s=atmosphere["wind_speed_m_s"],
+                                wind_azimuth_deg=atmosphere["wind_azimuth_deg"],
+                                outer_scale_m=atmosphere["outer_scale_m"], sample_rate_hz=simulation_rate_hz,
+                                n_samples=n_t, noll=noll, seed=int(atmosphere["seed"]) + 7919 * (a + 1),
+                                pupil_points=int(pupil_points))
+    ds = ds.assign_coords(noll=("noll", np.array(noll)))
+    ds["noll"].attrs.update(units="1", long_name="Noll index of the Zernike mode")
+    ds["zernike_opd"] = var(out, ("arm", "noll", "time"), "m",
+                            "higher-order Zernike coefficients (Noll, rms-normalised) of the moving phase screen")
     return ds
 
 
@@ -119,6 +156,25 @@ def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: f
     return ds
 
 
+def integrated_stage(disturbances: xr.Dataset, *, lom_paths: list[str], plant_paths: list[str], control: dict,
+                     integrated: dict, telescopes: list[dict], magnitude_h: float | None = None,
+                     root: str = ".") -> xr.Dataset:
+    """Integrated model closed loop (:func:`imod.integrated.stage.integrated_closed_loop_stage`) from the
+    per-type artefacts: ``lom_paths`` in ``integrated.lom_types`` order, ``plant_paths`` in
+    ``integrated.plant_types`` order (``magnitude_h``: unused, the source slice is in ``integrated``)."""
+    from imod.integrated.stage import integrated_closed_loop_stage, structure_transforms
+    from imod.io.netcdf import read_dataset
+
+    loms = {t: read_dataset(p) for t, p in zip(integrated["lom_types"], lom_paths, strict=True)}
+    plants = {t: read_dataset(p) for t, p in zip(integrated["plant_types"], plant_paths, strict=True)}
+    kinds = dict(zip(integrated["telescope_names"], telescopes, strict=True))
+    transforms = structure_transforms(loms, plants, kinds, root=root)
+    return integrated_closed_loop_stage(
+        disturbances, plants=plants, loms=loms, control=control, source=integrated["source"],
+        atmosphere=integrated["atmosphere"], telescopes=telescopes, telescope_names=integrated["telescope_names"],
+        stations=integrated["stations"], transforms=transforms)
+
+
 def vinci_stage(closed_loop: xr.Dataset, disturbances: xr.Dataset, geometry: xr.Dataset,
                 pupil_fields: list[xr.Dataset], *, vinci: dict, source: dict, telescopes: list[dict],
                 warmup_s: float) -> xr.Dataset:
@@ -134,8 +190,23 @@ def vinci_stage(closed_loop: xr.Dataset, disturbances: xr.Dataset, geometry: xr.
     baseline = float(geometry["projected_baseline"].values[ib].mean())
     fields = [field_from_dataset(f)[:2] for f in pupil_fields]
     mags = [float(f.attrs["angular_magnification"]) for f in pupil_fields]
+    tilt = disturbances["tilt"].values
+    aberrations = {}
+    if "beam_state_closed_loop" in closed_loop:
+        # integrated model: the time-dependent pupil fields E_i(x) exp(j k sum_j z_ij(t) Z_j(x)) with the pupil
+        # motion (dv, dw) come from the closed-loop beam state; its Z2/Z3 carry the residual tilt (atmosphere +
+        # structure - tip/tilt correction, incl. the non-common path after the Coude focus), so the on-sky tilt
+        # input is zero here
+        z = closed_loop["beam_state_closed_loop"]
+        labels = [str(s) for s in z["beam_state"].values]
+        noll = [int(s[1:]) for s in labels if s.startswith("Z") and s[1:].isdigit() and int(s[1:]) >= 2]
+        rows = [labels.index(f"Z{j}") for j in noll]
+        zv = z.values
+        aberrations = {"zernike_opd_m": [zv[i][rows] for i in range(zv.shape[0])], "zernike_noll": noll,
+                       "pupil_shift_m": zv[:, [labels.index("dv"), labels.index("dw")]]}
+        tilt = np.zeros_like(tilt)
     res = synthesize_scans(
-        path_opd_m=closed_loop["path_opd"].values, tilt_rad=disturbances["tilt"].values,
+        path_opd_m=closed_loop["path_opd"].values, tilt_rad=tilt, **aberrations,
         simulation_rate_hz=rate, start_index=start, beams=(a, b), modulation_arm=vinci["modulation_arm"],
         fields=fields, magnifications=mags,
         aperture_diameters_m=[t["aperture_diameter_m"] for t in telescopes],

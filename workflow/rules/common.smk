@@ -71,6 +71,12 @@ def disturbance_params(wildcards):
     # structure disturbances (wind forces, ground acceleration) only for arms with a structure model, so the
     # siderostat cases keep exactly their params and artefacts
     struct = [cfg["telescopes"][a["telescope"]].get("structure") for a in arms]
+    if is_integrated(cfg):
+        # moving phase screens -> Z4..Z<max_noll> per aperture (imod.phasescreen), integrated model only
+        out["phase_screen"] = dict(cfg["atmosphere"]["phase_screen"],
+                                   obscuration_ratios=[cfg["telescopes"][a["telescope"]]["central_obscuration_ratio"]
+                                                       for a in arms],
+                                   code=source_digest(["phasescreen", "optics/zernike"]))
     if any(struct):
         out["structure"] = {"wind": cfg["wind"], "seismic": cfg["seismic"],
                             "load_cases": [s["wind_load_cases"] if s else None for s in struct],
@@ -78,14 +84,51 @@ def disturbance_params(wildcards):
     return out
 
 
+def is_integrated(cfg):
+    """The case runs the integrated model (imod.integrated): control.model, 'auto' = an arm has a structure."""
+    model = cfg["control"].get("model", "auto")
+    if model == "auto":
+        return any(cfg["telescopes"][a["telescope"]].get("structure") for a in cfg["array"]["arms"])
+    return model == "integrated"
+
+
+def integrated_types(cfg):
+    """Telescope types of the case's arms (sorted): each contributes its lom.nc (and plant if structured)."""
+    return sorted({a["telescope"] for a in cfg["array"]["arms"]})
+
+
 def control_params(wildcards):
     cfg = case_cfg(wildcards)
     arms = cfg["array"]["arms"]
-    return {
+    out = {
         "control": cfg["control"],
         "magnitude_h": cfg["source"]["magnitude_h"],
         "telescopes": [cfg["telescopes"][a["telescope"]] for a in arms],
     }
+    if is_integrated(cfg):
+        types = integrated_types(cfg)
+        out["integrated"] = {
+            "lom_types": types,
+            "plant_types": [t for t in types if cfg["telescopes"][t].get("structure")],
+            "telescope_names": [a["telescope"] for a in arms],
+            "stations": [a["station"] for a in arms],
+            "source": cfg["source"],
+            "atmosphere": {k: cfg["atmosphere"][k] for k in ("r0_m", "r0_wavelength_m")},
+            "code": source_digest(["integrated", "structure", "optics/prescription", "optics/analysis"]),
+        }
+    return out
+
+
+def closed_loop_inputs(wildcards):
+    """disturbances.nc, plus per telescope type lom.nc and plant_reduced.nc for the integrated model."""
+    cfg = case_cfg(wildcards)
+    out = {"disturbances": f"results/cases/{wildcards.case}/disturbances.nc"}
+    if is_integrated(cfg):
+        types = integrated_types(cfg)
+        out["loms"] = [f"results/telescopes/{t}/optics/lom.nc" for t in types]
+        out["plants"] = [f"results/telescopes/{t}/structure/plant_reduced.nc" for t in types
+                         if cfg["telescopes"][t].get("structure")]
+    return out
 
 
 def vinci_params(wildcards):

@@ -1,6 +1,6 @@
 rule closed_loop:
     input:
-        disturbances="results/cases/{case}/disturbances.nc",
+        unpack(closed_loop_inputs),
     output:
         closed_loop="results/cases/{case}/closed_loop.nc",
     params:
@@ -10,7 +10,8 @@ rule closed_loop:
         "results/logs/closed_loop/{case}.log",
     benchmark:
         "results/benchmarks/closed_loop/{case}.tsv"
-    # sample-by-sample loop over ~17 000 steps: 2-3 s, ~230 MB measured; serial by nature
+    # piston model: sample-by-sample loop over ~17 000 steps, 2-3 s, ~230 MB measured; integrated model (UT pair,
+    # 17 000 steps): structure batch + loops, a few s and < 1 GB; serial by nature
     threads: 1
     resources:
         mem_mb=1000,

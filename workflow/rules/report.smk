@@ -27,3 +27,24 @@ rule report:
         runtime=15,
     script:
         "../scripts/report.py"
+
+
+rule integrated_report:
+    input:
+        closed_loop="results/cases/{case}/closed_loop.nc",
+        vinci="results/cases/{case}/vinci.nc",
+    output:
+        html="results/cases/{case}/integrated_report.html",
+    params:
+        code=source_digest(["integrated", "report"]),
+    log:
+        "results/logs/integrated_report/{case}.log",
+    benchmark:
+        "results/benchmarks/integrated_report/{case}.tsv"
+    # block diagram + PSD figures of a few arms: a few s, < 500 MB
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    script:
+        "../scripts/integrated_report.py"

@@ -222,6 +222,8 @@ properties:
       dec_deg: {type: number, minimum: -90, maximum: 90, description: "declination J2000 [deg]"}
       magnitude_k: {type: number, minimum: -10, maximum: 20, description: "apparent K magnitude"}
       magnitude_h: {type: number, minimum: -10, maximum: 20, description: "apparent H magnitude (fringe sensor)"}
+      magnitude_v: {type: [number, "null"], minimum: -10, maximum: 25, default: null,
+                    description: "apparent V magnitude (tip/tilt sensor); null: the H magnitude is used"}
       uniform_disk_diameter_mas: {type: number, minimum: 0, maximum: 100, default: 0.0,
                                   description: "uniform-disk angular diameter [mas]; 0 = point source"}
 
@@ -249,6 +251,16 @@ properties:
       min_series_duration_s: {type: number, exclusiveMinimum: 0, maximum: 100000, default: 60.0,
                               description: "length of the periodic synthetic series cut into scans [s]"}
       seed: {type: integer, minimum: 0, description: "random seed of the atmospheric realisation"}
+      phase_screen:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "moving von Karman phase screens per aperture -> higher-order Zernike series (integrated model)"
+        properties:
+          max_noll: {type: integer, minimum: 4, maximum: 66, default: 37,
+                     description: "highest Noll index of the higher-order modes Z4..Z<max_noll>"}
+          pupil_points: {type: integer, minimum: 16, maximum: 256, default: 64,
+                         description: "screen samples across the aperture (shift step D/pupil_points)"}
 
   control:
     type: object
@@ -262,6 +274,44 @@ properties:
       fringe_tracking: {type: boolean, description: "close the FINITO/OPDC/DL fringe-tracking loop"}
       reference_arm: {type: integer, minimum: 0, maximum: 7, default: 1,
                       description: "arm whose delay line stays on its model (star topology)"}
+      model: {type: string, enum: [auto, piston, integrated], default: auto,
+              description: "auto: the integrated model (structure, optics, tip/tilt, lateral pupil, FT) when an
+                            arm's telescope has a structure model, else the piston-only fringe-tracking loop"}
+      tiptilt:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "fast tip/tilt loop of telescopes with fast_tiptilt (UT: M2, AT: M6), sensing at the Coude focus"
+        properties:
+          sensor_rate_hz: {type: number, exclusiveMinimum: 0, maximum: 100000, default: 1000.0,
+                           description: "tip/tilt sensor and controller rate [Hz]"}
+          latency_samples: {type: integer, minimum: 1, maximum: 20, default: 1,
+                            description: "command applied latency_samples sensor periods after its measurement"}
+          gain: {type: number, minimum: 0, maximum: 2, default: 0.35,
+                 description: "integrator gain per sample (0 = loop open)"}
+          actuator_frequency_hz: {type: number, exclusiveMinimum: 0, maximum: 50000, default: 200.0,
+                                  description: "natural frequency of the tip/tilt mirror mechanism [Hz]"}
+          actuator_damping: {type: number, exclusiveMinimum: 0, maximum: 10, default: 0.7,
+                             description: "damping ratio of the tip/tilt mechanism"}
+          wavelength_m: {type: number, exclusiveMinimum: 0, maximum: 1.0e-5, default: 0.55e-6,
+                         description: "tip/tilt sensor wavelength (visible, V band) [m]"}
+          bandwidth_m: {type: number, exclusiveMinimum: 0, maximum: 1.0e-5, default: 0.09e-6,
+                        description: "tip/tilt sensor bandwidth [m]"}
+          throughput: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.1,
+                       description: "sky-to-detector transmission of the tip/tilt sensor incl. QE"}
+          noise: {type: boolean, default: true, description: "photon-noise centroid error on the measurement"}
+      lateral_pupil:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "lateral pupil loop: (dv, dw) sensed in the laboratory, acting on M10"
+        properties:
+          sensor_rate_hz: {type: number, exclusiveMinimum: 0, maximum: 100000, default: 10.0,
+                           description: "pupil sensor rate [Hz]"}
+          latency_samples: {type: integer, minimum: 1, maximum: 20, default: 1,
+                            description: "command latency [sensor periods]"}
+          gain: {type: number, minimum: 0, maximum: 2, default: 0.0,
+                 description: "integrator gain per sample; 0 by default (no lateral pupil control at the VLTI)"}
       acquisition: {type: boolean, default: true,
                     description: "pre-position the DLs on the white-light fringe before closing the loop"}
       seed: {type: integer, minimum: 0, default: 2, description: "seed of the fringe-sensor noise"}

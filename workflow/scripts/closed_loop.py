@@ -1,9 +1,15 @@
-"""Snakemake adapter for rule ``closed_loop``."""
+"""Snakemake adapter for rule ``closed_loop`` (piston fringe-tracking model or the integrated model)."""
 from imod.io.netcdf import read_dataset, write_dataset
 from imod.logs import configure_logging
-from imod.stages import closed_loop_stage
+from imod.stages import closed_loop_stage, integrated_stage
 
 configure_logging(snakemake.log[0])
 p = snakemake.params.control
-ds = closed_loop_stage(read_dataset(snakemake.input.disturbances), **p)
-write_dataset(ds, snakemake.output.closed_loop, title="fringe-tracking closed loop", config_slice=p)
+dist = read_dataset(snakemake.input.disturbances)
+if "integrated" in p:
+    ds = integrated_stage(dist, lom_paths=list(snakemake.input.loms), plant_paths=list(snakemake.input.plants), **p)
+    title = "integrated model closed loop (structure, optics, tip/tilt, lateral pupil, fringe tracking)"
+else:
+    ds = closed_loop_stage(dist, **p)
+    title = "fringe-tracking closed loop"
+write_dataset(ds, snakemake.output.closed_loop, title=title, config_slice=p)

@@ -29,7 +29,7 @@ DIMENSIONS = (
     "time", "frame", "scan", "arm", "baseline", "axis", "frequency", "wavelength", "polarization",
     "component", "v", "w", "state", "input", "output", "mode", "node", "tilt_x", "tilt_y", "sample",
     "frequency_fine", "axis3", "beam", "output2", "case", "condition", "beam_state", "perturbation",
-    "dof", "state2", "hankel", "load_case",
+    "dof", "state2", "hankel", "load_case", "noll", "preroll", "axis2",
 )
 
 

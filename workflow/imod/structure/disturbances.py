@@ -124,7 +124,7 @@ def disturbance_series(wind: dict, seismic: dict, load_cases: dict, *, sample_ra
 
 
 def add_structural_disturbances(ds, *, wind: dict, seismic: dict, load_cases: list, sample_rate_hz: float,
-                                n_samples: int, code: str = "", root: str | Path = "."):
+                                n_samples: int, code: str = "", root: str | Path = ".", preroll_samples: int = 0):
     """Add wind-force and ground-acceleration series to a case's ``disturbances`` dataset.
 
     Parameters
@@ -137,6 +137,10 @@ def add_structural_disturbances(ds, *, wind: dict, seismic: dict, load_cases: li
         All structured arms must share the load-case names.
     code : str
         Digest of this module (only to make the rule rerun when it changes; not used).
+    preroll_samples : int
+        With ``> 0``, also ``structure_wind_force_preroll`` / ``structure_ground_acceleration_preroll`` (arm, ·,
+        preroll): the samples that precede t = 0 in the periodic synthetic series (its last samples), so a
+        simulation of the structure can start in its stationary response instead of from rest at t = 0.
 
     Arm ``a`` uses seeds ``wind.seed + 1000 a`` and ``seismic.seed + 1000 a`` (independent arms; partial
     ground-motion coherence over the baseline is not modelled, physics.md section 3).
@@ -145,8 +149,12 @@ def add_structural_disturbances(ds, *, wind: dict, seismic: dict, load_cases: li
 
     names = next(list(lc) for lc in load_cases if lc)
     n_t = ds.sizes["time"]
-    force = np.zeros((len(load_cases), len(names), n_t))
-    acc = np.zeros((len(load_cases), 3, n_t))
+    npre = int(preroll_samples)
+    if npre < 0 or npre + n_t > n_samples:
+        raise ValueError(f"preroll_samples = {preroll_samples}: expected 0 <= preroll <= n_samples - n_time "
+                         f"= {n_samples - n_t}")
+    force = np.zeros((len(load_cases), len(names), n_t + npre))
+    acc = np.zeros((len(load_cases), 3, n_t + npre))
     for a, lc in enumerate(load_cases):
         if not lc:
             continue
@@ -155,12 +163,18 @@ def add_structural_disturbances(ds, *, wind: dict, seismic: dict, load_cases: li
         ser = disturbance_series(dict(wind, seed=wind["seed"] + 1000 * a),
                                  dict(seismic, seed=seismic["seed"] + 1000 * a), lc,
                                  sample_rate_hz=sample_rate_hz, n_samples=n_samples, root=root)
-        force[a] = [ser[f"wind_{k}"][:n_t] for k in names]
-        acc[a] = [ser[f"ground_a{x}"][:n_t] for x in "xyz"]
+        order = np.r_[np.arange(n_samples - npre, n_samples), np.arange(n_t)]    # periodic: preroll, then run
+        force[a] = [ser[f"wind_{k}"][order] for k in names]
+        acc[a] = [ser[f"ground_a{x}"][order] for x in "xyz"]
     out = ds.copy()
-    out["structure_wind_force"] = var(force, ("arm", "load_case", "time"), "N",
+    out["structure_wind_force"] = var(force[..., npre:], ("arm", "load_case", "time"), "N",
                                       "fluctuating wind drag force per load case (von Karman)")
-    out["structure_ground_acceleration"] = var(acc, ("arm", "axis3", "time"), "m s-2",
+    out["structure_ground_acceleration"] = var(acc[..., npre:], ("arm", "axis3", "time"), "m s-2",
                                                "ground acceleration along x, y, z (Peterson model or site table)")
+    if npre:
+        out["structure_wind_force_preroll"] = var(force[..., :npre], ("arm", "load_case", "preroll"), "N",
+                                                  "wind force in the preroll before t = 0 (periodic series)")
+        out["structure_ground_acceleration_preroll"] = var(acc[..., :npre], ("arm", "axis3", "preroll"), "m s-2",
+                                                           "ground acceleration in the preroll before t = 0")
     out = out.assign_coords(load_case=("load_case", names))
     return out

@@ -1,0 +1,208 @@
+"""The assembled integrated model (paper Sect. 3.2, Figures 3-5): per-arm structure + linear optics +
+fast tip/tilt + lateral pupil loops, delay lines and fringe tracking across arms.
+
+Per arm i (paper Figure 5), at the base rate f_b (structure, optics, actuators; 4 kHz by default):
+
+    u_i(t)   = [4 wind load-case forces, 3 ground accelerations]           (7 structure inputs)
+    m_i(t)   = G_i(u_i)                48 mirror rigid-body motions M1..M8 in the structure frame (SMI plant)
+    p_i(t)   = T_i m_i                 the same motions in the LOM's mirror-local frames (imod.integrated.frames)
+    z_i(t)   = S_i (p_i + p_act,i) + a_i(t)                               beam state (LOM rows: dv, dw, dR,
+               Z1..Z37 [m OPD, Noll rms], image dX, dY at each train output [m])
+    a_i(t)   = atmosphere: piston -> Z1, tilt -> Z2, Z3 and the focal-plane image motion, higher-order
+               Zernikes Z4..Z37 from the moving phase screen (imod.phasescreen)
+
+The structure is driven only by the exogenous wind and ground motion: the tip/tilt and pupil actuators are
+kinematic (mirror rotation commanded, no reaction force into the telescope model, a stated assumption of the
+paper's architecture too), so the structure and the LOM are evaluated for the whole run at once (batched over
+arms of the same telescope type), and the loops then close on the LOM outputs:
+
+- fast tip/tilt (UT: M2, AT: M6): senses (dX, dY) at the transmitted Coudé focus at f_tt, integrator, actuator
+  dynamics, acts through the LOM columns of the actuated mirror's rx, ry (so its cross-coupling into OPD,
+  Zernikes and pupil position is kept); none on a siderostat;
+- lateral pupil: senses (dv, dw) in the laboratory, integrator (zero gain by default, as at the VLTI), ideal
+  pupil-shift actuator standing for M10 (M10 is not part of the telescope LOMs: stated);
+- fringe tracking: the arms' total piston z_Z1 goes to :func:`imod.control.loop.simulate_fringe_tracking`
+  (FINITO-like sensor on the star baselines around the reference arm, OPD controller, delay lines).
+
+Loops at their own rates with explicit rate transitions (boxcar average into the sensor, ZOH out of the
+controller); the port wiring of the whole model is declared in :func:`block_model` and checked before
+anything runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from imod.integrated.loops import LoopSpec, simulate_loop
+
+
+@dataclass
+class ArmModel:
+    """Everything the integrated model needs about one arm.
+
+    Attributes
+    ----------
+    telescope : str
+        Telescope type name (config key under ``telescopes``).
+    station : str
+    aperture_diameter_m : float
+    state_labels : list of str
+        Beam-state labels (LOM rows) shared by all arms of the model.
+    lom : ndarray, shape (n_state, n_pert) or None
+        LOM sensitivity (None: no optics model needed — no structure and no actuator).
+    perturbation_labels : list of str
+        LOM columns.
+    plant : dict or None
+        Discrete structure plant at the base rate: ``Ad, Bd, C, D`` and ``inputs``/``outputs`` labels.
+    to_lom : ndarray, shape (n_pert, n_mirror_out) or None
+        Mirror motion (structure frame, plant outputs ``mirror_outputs``) -> LOM perturbations.
+    mirror_outputs : list of str
+        Plant output labels multiplied by ``to_lom``.
+    tiptilt : LoopSpec or None
+        Fast tip/tilt loop (None: no tip/tilt control).
+    tiptilt_columns : (int, int)
+        LOM columns of the actuated mirror's rx, ry.
+    image_rows : (int, int)
+        Beam-state rows of the sensed image position (dX, dY at the Coudé focus).
+    lateral : LoopSpec or None
+        Lateral pupil loop.
+    tilt_to_image : ndarray, shape (2, 2)
+        d(dX, dY) / d(on-sky tilt x, y) [m/rad] (effective focal length and axes from the LOM).
+    """
+
+    telescope: str
+    station: str
+    aperture_diameter_m: float
+    state_labels: list[str]
+    lom: np.ndarray | None = None
+    perturbation_labels: list[str] = field(default_factory=list)
+    plant: dict | None = None
+    to_lom: np.ndarray | None = None
+    mirror_outputs: list[str] = field(default_factory=list)
+    tiptilt: LoopSpec | None = None
+    tiptilt_columns: tuple[int, int] | None = None
+    image_rows: tuple[int, int] | None = None
+    lateral: LoopSpec | None = None
+    tilt_to_image: np.ndarray | None = None
+
+
+def state_labels(n_zernike: int = 37, outputs: tuple[str, ...] = ("nasmyth_focus", "coude_focus")) -> list[str]:
+    """Default beam-state labels (the LOM's)."""
+    out = ["dv", "dw", "dR"] + [f"Z{j}" for j in range(1, n_zernike + 1)]
+    for o in outputs:
+        out += [f"dX_{o}", f"dY_{o}"]
+    return out
+
+
+def tilt_to_image_matrix(lom: np.ndarray, state_labels_: list[str], perturbation_labels: list[str],
+                         aperture_diameter_m: float, image: str = "coude_focus", mirror: str = "M1") -> np.ndarray:
+    """(2, 2) image motion per on-sky wavefront tilt [m/rad], from the LOM's own upstream mirror columns.
+
+    A rotation of M1 changes Z2/Z3 in the exit pupil and the image position together; the ratio is the
+    optical relation between wavefront tilt and image motion of the train (axes and signs included). An on-sky
+    tilt theta gives Noll coefficients a2, a3 = theta D / 4 [m], hence d(dX, dY) = Q (D / 4) theta with
+    Q = S[image, M1 r] S[Z2:3, M1 r]^-1.
+    """
+    si = [state_labels_.index(f"dX_{image}"), state_labels_.index(f"dY_{image}")]
+    sz = [state_labels_.index("Z2"), state_labels_.index("Z3")]
+    cols = [perturbation_labels.index(f"{mirror}_rx"), perturbation_labels.index(f"{mirror}_ry")]
+    q = lom[np.ix_(si, cols)] @ np.linalg.inv(lom[np.ix_(sz, cols)])
+    return q * aperture_diameter_m / 4.0
+
+
+def atmosphere_beam_state(arm: ArmModel, *, piston_m: np.ndarray, tilt_rad: np.ndarray,
+                          zernike_m: np.ndarray | None, zernike_noll: list[int] | None,
+                          out: np.ndarray | None = None) -> np.ndarray:
+    """Atmospheric part a_i(t) of the beam state, shape (n_state, n_t); added into ``out`` when given."""
+    lab = arm.state_labels
+    n_t = piston_m.shape[-1]
+    a = np.zeros((len(lab), n_t)) if out is None else out
+    a[lab.index("Z1")] += piston_m
+    a[lab.index("Z2")] += tilt_rad[0] * arm.aperture_diameter_m / 4.0
+    a[lab.index("Z3")] += tilt_rad[1] * arm.aperture_diameter_m / 4.0
+    if arm.tilt_to_image is not None:
+        img = arm.tilt_to_image @ tilt_rad
+        for name in [s for s in lab if s.startswith("dX_")]:
+            o = name[3:]
+            if o == "coude_focus" or arm.image_rows is None:
+                a[lab.index(f"dX_{o}")] += img[0]
+                a[lab.index(f"dY_{o}")] += img[1]
+    if zernike_m is not None:
+        for k, j in enumerate(zernike_noll):
+            if f"Z{j}" in lab:
+                a[lab.index(f"Z{j}")] += zernike_m[k]
+    return a
+
+
+def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], out: np.ndarray, *,
+                         preroll: int = 0) -> None:
+    """Write S_i T_i G_i(u_i) into ``out[i]`` (n_arm, n_state, n_t) for arms with a structure plant (others are
+    left untouched); arms sharing a plant are simulated as one batch. ``inputs[i]`` (n_in, preroll + n_t): the
+    first ``preroll`` samples precede t = 0 and are simulated but not returned."""
+    from imod.structure.simulate import ModalSimulator
+
+    groups: dict[int, list[int]] = {}
+    for i, arm in enumerate(arms):
+        if arm.plant is not None:
+            groups.setdefault(id(arm.plant), []).append(i)
+    for idx in groups.values():
+        if any(arms[i].to_lom is not arms[idx[0]].to_lom or arms[i].lom is not arms[idx[0]].lom for i in idx):
+            raise ValueError("arms sharing a plant must share its LOM and frame transform objects")
+        arm0 = arms[idx[0]]
+        plant = arm0.plant
+        rows = [list(plant["outputs"]).index(o) for o in arm0.mirror_outputs]
+        # fold the optics into the output equation: z = (S T C) x + (S T D) u  (44 rows instead of 48 + a GEMM)
+        st = arm0.lom @ arm0.to_lom
+        sim = ModalSimulator(plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows],
+                             st @ np.asarray(plant["D"])[rows])
+        y = sim.simulate(np.stack([inputs[i] for i in idx]))        # (batch, n_state, preroll + n_t)
+        out[idx] = y[..., preroll:]
+
+
+def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Generator) -> dict:
+    """Close the tip/tilt and lateral-pupil loops of every arm on its open-loop beam state, in place.
+
+    Arms with identical loop parameters are simulated as one set of channels.
+
+    Parameters
+    ----------
+    z : ndarray, shape (n_arm, n_state, n_t)
+        Open-loop beam states; overwritten with the closed-loop ones.
+
+    Returns
+    -------
+    dict
+        ``tiptilt`` / ``lateral``: per arm the :func:`imod.integrated.loops.simulate_loop` result restricted to the
+        arm's two channels (None where absent); ``tiptilt_rotation``: per arm (2, n_t) rotation of the actuated
+        mirror [rad] (None where absent).
+    """
+    n_arm = len(arms)
+    tt_out: list = [None] * n_arm
+    lp_out: list = [None] * n_arm
+    rot: list = [None] * n_arm
+    for kind in ("tiptilt", "lateral"):
+        groups: dict = {}
+        for i, arm in enumerate(arms):
+            spec = getattr(arm, kind)
+            if spec is not None:
+                groups.setdefault(spec, []).append(i)
+        for spec, idx in groups.items():
+            rows = [list(arms[i].image_rows) if kind == "tiptilt" else
+                    [arms[i].state_labels.index("dv"), arms[i].state_labels.index("dw")] for i in idx]
+            d = np.concatenate([z[i, r] for i, r in zip(idx, rows, strict=True)])
+            res = simulate_loop(spec, d, rng)
+            for b, (i, r) in enumerate(zip(idx, rows, strict=True)):
+                part = {k: v[2 * b:2 * b + 2] for k, v in res.items()}
+                arm = arms[i]
+                if kind == "tiptilt":
+                    cols = list(arm.tiptilt_columns)
+                    k = arm.lom[np.ix_(r, cols)]
+                    rot[i] = np.linalg.solve(k, part["correction"])     # mirror rotation [rad]
+                    z[i] += arm.lom[:, cols] @ rot[i]
+                    tt_out[i] = part
+                else:
+                    z[i, r] += part["correction"]                       # ideal pupil-shift actuator (M10)
+                    lp_out[i] = part
+    return {"tiptilt": tt_out, "lateral": lp_out, "tiptilt_rotation": rot}

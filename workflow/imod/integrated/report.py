@@ -1,0 +1,185 @@
+"""Report page of an integrated-model case: block diagram, OPD and tilt PSDs with and without each loop, cumulative
+rms, measured vs predicted rejection, coupling efficiency over time, rms budget of the beam state."""
+
+from __future__ import annotations
+
+import html
+import json
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.signal import welch  # noqa: E402
+
+from imod.integrated.ports import Block, Model, Port  # noqa: E402
+from imod.report import _atomic_write_text, _png  # noqa: E402
+
+
+def model_from_dict(d: dict) -> Model:
+    """Rebuild a :class:`imod.integrated.ports.Model` from its ``to_dict`` (stored in ``closed_loop.nc``)."""
+    m = Model(d.get("name", "model"))
+
+    def port(p):
+        return Port(p["name"], p["size"], p["rate_hz"], p["unit"], label=p.get("label", ""),
+                    optional=p.get("optional", False), groups=tuple(p.get("groups", ())))
+
+    for b in d["blocks"]:
+        m.add(Block(b["name"], b["kind"], {p["name"]: port(p) for p in b["inputs"]},
+                    {p["name"]: port(p) for p in b["outputs"]}, group=b.get("group", ""),
+                    multiplicity=b.get("multiplicity", 1), params=b.get("params", {})))
+    for src, dst in d["connections"]:
+        m.connect(src, dst)
+    return m
+
+
+def _psd(x: np.ndarray, fs: float, nperseg: int = 4096):
+    n = min(nperseg, x.shape[-1])
+    return welch(x, fs=fs, nperseg=n, axis=-1, detrend="linear")
+
+
+def _cumulative_rms(f: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """sqrt of the integral of the PSD from f to fs/2 (reverse cumulative, the usual vibration budget curve)."""
+    df = np.gradient(f)
+    return np.sqrt(np.cumsum((p * df)[..., ::-1], axis=-1)[..., ::-1])
+
+
+def _opd_pairs(cl):
+    ref = int(cl.attrs.get("reference_arm", 1))
+    arms = [int(a) for a in cl["baseline_arm"].values]
+    return ref, arms
+
+
+def opd_figure(cl) -> str:
+    fs = float(cl.attrs["simulation_rate_hz"])
+    ref, arms = _opd_pairs(cl)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for b, i in enumerate(arms):
+        open_opd = cl["piston_open_loop"].values[i] - cl["piston_open_loop"].values[ref]
+        tt_opd = cl["piston_opd"].values[i] - cl["piston_opd"].values[ref]
+        res = cl["residual_opd"].values[b]
+        for x, lab, ls in ((open_opd, "all loops open", "-"), (tt_opd, "tip/tilt on, FT off", "--"),
+                           (res, "tip/tilt + FT on", "-")):
+            f, p = _psd(x, fs)
+            ax[0].loglog(f[1:], p[1:], ls, lw=1, label=f"baseline ({i},{ref}) {lab}")
+            ax[1].semilogx(f[1:], 1e9 * _cumulative_rms(f, p)[1:], ls, lw=1, label=f"({i},{ref}) {lab}")
+    ax[0].set_xlabel("frequency [Hz]")
+    ax[0].set_ylabel("OPD PSD [m$^2$/Hz]")
+    ax[0].legend(fontsize=7)
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[1].set_ylabel("cumulative OPD rms above f [nm]")
+    ax[1].set_yscale("log")
+    fig.suptitle("OPD with and without the loops")
+    return _png(fig)
+
+
+def tilt_figure(cl) -> str:
+    fs = float(cl.attrs["simulation_rate_hz"])
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for i in range(cl.sizes["arm"]):
+        if not int(cl.attrs.get(f"arm{i}_tiptilt", 0)):
+            continue
+        focal = float(cl.attrs[f"arm{i}_coude_focal_length_m"])
+        for key, lab in (("image_open_loop", "tip/tilt open"), ("image_closed_loop", "tip/tilt closed")):
+            x = cl[key].values[i] / focal * 206264.806e3     # on-sky mas
+            f, p = _psd(x, fs)
+            p = p.sum(axis=0)
+            ax[0].loglog(f[1:], p[1:], lw=1, label=f"arm {i} {lab}")
+            ax[1].semilogx(f[1:], _cumulative_rms(f, p)[1:], lw=1, label=f"arm {i} {lab}")
+    ax[0].set_xlabel("frequency [Hz]")
+    ax[0].set_ylabel("image motion PSD (x + y) [mas$^2$/Hz, on sky]")
+    ax[0].legend(fontsize=7)
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[1].set_ylabel("cumulative tilt rms above f [mas]")
+    fig.suptitle("Image motion at the Coude focus (atmosphere + wind + seismic), with and without fast tip/tilt")
+    return _png(fig)
+
+
+def rejection_figure(cl) -> str | None:
+    from imod.integrated.loops import LoopSpec, rejection_db
+
+    arms = [i for i in range(cl.sizes["arm"]) if int(cl.attrs.get(f"arm{i}_tiptilt", 0))]
+    if not arms:
+        return None
+    fs = float(cl.attrs["simulation_rate_hz"])
+    i = arms[0]
+    spec = LoopSpec(**json.loads(cl.attrs[f"arm{i}_tiptilt_spec"]))
+    if spec.gain == 0:
+        return None
+    m = spec.substeps
+    n = cl.sizes["time"] // m * m
+    o = cl["image_open_loop"].values[i, :, :n].reshape(2, -1, m).mean(axis=2)
+    c = cl["image_closed_loop"].values[i, :, :n].reshape(2, -1, m).mean(axis=2)
+    f, po = _psd(o, spec.sensor_rate_hz, 1024)
+    _, pc = _psd(c, spec.sensor_rate_hz, 1024)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.semilogx(f[1:], 10 * np.log10(pc.sum(0)[1:] / po.sum(0)[1:]), label="simulated: closed / open PSD")
+    ax.semilogx(f[1:], rejection_db(spec, f[1:]), "--", label="1 / (1 + L(z)) from the same discrete models")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("rejection [dB]")
+    ax.set_title(f"fast tip/tilt rejection, arm {i} (sensor {spec.sensor_rate_hz:.0f} Hz, gain {spec.gain})")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    del fs
+    return _png(fig)
+
+
+def coupling_figure(vinci) -> str:
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    t = vinci["time"].values
+    eta = vinci["coupling_efficiency"].values
+    for b in range(eta.shape[1]):
+        ax.plot(t, eta[:, b], lw=0.6, label=f"beam {b}: mean {eta[:, b].mean():.3f}, rms {eta[:, b].std():.3f}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("fibre coupling efficiency (K)")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def budget_table(cl) -> str:
+    labels = [str(s) for s in cl["beam_state"].values]
+    keep = [k for k in ("Z1", "Z2", "Z3", "Z4", "Z5", "Z6", "Z7", "Z8", "Z11", "dv", "dw",
+                        "dX_coude_focus", "dY_coude_focus") if k in labels]
+    rows = []
+    for i in range(cl.sizes["arm"]):
+        for k in keep:
+            j = labels.index(k)
+            scale, unit = (1e6, "µm") if k.startswith("d") else (1e9, "nm")
+            rows.append(f"<tr><td>{i}</td><td>{k}</td><td>{unit}</td>"
+                        f"<td>{cl['beam_state_structure_rms'].values[i, j] * scale:.3g}</td>"
+                        f"<td>{cl['beam_state_open_loop_rms'].values[i, j] * scale:.3g}</td>"
+                        f"<td>{cl['beam_state_closed_loop'].values[i, j].std() * scale:.3g}</td></tr>")
+    return ("<table><tr><th>arm</th><th>beam state</th><th>unit</th><th>structure only (rms)</th>"
+            "<th>open loop: atmosphere + structure</th><th>tip/tilt + pupil loops closed</th></tr>"
+            + "".join(rows) + "</table>")
+
+
+def build_integrated_report(cl, vinci, html_path: str, *, case: str) -> None:
+    """Write the self-contained HTML page of one integrated case."""
+    model = model_from_dict(json.loads(cl.attrs["block_model"]))
+    from imod.integrated.diagram import draw_block_diagram
+
+    with tempfile.TemporaryDirectory() as tmp:
+        png = Path(tmp) / "diagram.png"
+        draw_block_diagram(model, str(png), title=f"integrated model, case {case}")
+        import base64
+        diagram = "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode()
+    figs = [("Assembled model (ports: size @ rate, unit; checked before the run)", diagram),
+            ("Optical path difference", opd_figure(cl)), ("Tip/tilt", tilt_figure(cl))]
+    rej = rejection_figure(cl)
+    if rej:
+        figs.append(("Fast tip/tilt loop: simulated rejection vs 1/(1+L)", rej))
+    figs.append(("Fibre coupling efficiency over time (time-dependent pupil fields)", coupling_figure(vinci)))
+    res = [f"baseline ({int(a)}, ref): residual OPD rms {r * 1e9:.1f} nm"
+           for a, r in zip(cl["baseline_arm"].values, cl["residual_opd_rms"].values, strict=True)]
+    body = "".join(f"<h2>{html.escape(t)}</h2><img src='{src}' style='max-width:100%'>" for t, src in figs)
+    text = (f"<!doctype html><html><head><meta charset='utf-8'><title>integrated model: {html.escape(case)}</title>"
+            "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
+            "td,th{border:1px solid #999;padding:2px 6px;font-size:12px}</style></head><body>"
+            f"<h1>Integrated model, case {html.escape(case)}</h1><p>{'; '.join(res)}. "
+            f"Fringe tracking {'on' if int(cl.attrs.get('fringe_tracking', 0)) else 'off'}.</p>"
+            f"{body}<h2>Beam-state rms budget</h2>{budget_table(cl)}</body></html>")
+    _atomic_write_text(html_path, text)

@@ -1,0 +1,300 @@
+"""Pipeline stage of the integrated model: ``closed_loop.nc`` of a case with structure/optics arms.
+
+Inputs: the case's ``disturbances.nc`` (atmospheric piston, tilt, higher-order Zernikes; wind forces and ground
+acceleration per arm) and, per telescope type of the array, its reduced structure plant
+(``plant_reduced.nc``) and linear optical model (``lom.nc``). See :mod:`imod.integrated.model`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+
+import numpy as np
+import xarray as xr
+
+from imod.integrated.loops import LoopSpec
+from imod.integrated.model import (
+    ArmModel,
+    atmosphere_beam_state,
+    simulate_arm_loops,
+    structure_beam_state,
+    tilt_to_image_matrix,
+)
+from imod.io.netcdf import var
+
+log = logging.getLogger(__name__)
+
+#: mirror carrying the fast tip/tilt correction per telescope kind (paper Sect. 3.2.1: "M2 (UT) or M6 (AT)")
+TIPTILT_MIRROR = {"UT": "M2", "AT": "M6"}
+#: focal-plane output where the tip/tilt sensor sits (transmitted Coudé focus, paper Sect. 3.2.1)
+TIPTILT_OUTPUT = "coude_focus"
+
+
+def _remap_rows(lom: xr.Dataset, labels: list[str]) -> np.ndarray:
+    """LOM sensitivity on the common beam-state labels (zero rows where the LOM has no such state)."""
+    own = [str(s) for s in lom["beam_state"].values]
+    sens = np.asarray(lom["sensitivity"].values, float)
+    out = np.zeros((len(labels), sens.shape[1]))
+    for i, lab in enumerate(own):
+        out[labels.index(lab)] = sens[i]
+    return out
+
+
+def _cached(cache: dict, key, make):
+    """One object per telescope type (arms of a type share plant, LOM and transform: batched simulation)."""
+    if key not in cache:
+        cache[key] = make()
+    return cache[key]
+
+
+def centroid_noise_rad(*, magnitude: float, band: str, diameter_m: float, obscuration_ratio: float,
+                       bandwidth_m: float, throughput: float, sample_rate_hz: float, wavelength_m: float,
+                       r0_m: float, r0_wavelength_m: float) -> tuple[float, float]:
+    """Photon-noise centroid error per axis and sample [rad on sky] and photons per sample.
+
+    sigma = FWHM / (2.355 sqrt(N)) (centroid of a Gaussian spot of N photons; Rousset 1999 for the
+    photon-noise-limited centroid), FWHM = max(0.98 lambda / r0(lambda), 1.03 lambda / D) (seeing or diffraction
+    limited image at the sensor wavelength).
+    """
+    from imod.atmosphere import r0_at_wavelength
+    from imod.photometry import photon_rate
+
+    n = photon_rate(magnitude, band, diameter_m=diameter_m, bandwidth_m=bandwidth_m, throughput=throughput,
+                    obscuration_ratio=obscuration_ratio) / sample_rate_hz
+    r0 = float(r0_at_wavelength(r0_m, r0_wavelength_m, wavelength_m))
+    fwhm = max(0.98 * wavelength_m / r0, 1.03 * wavelength_m / diameter_m)
+    return fwhm / (2.355 * np.sqrt(max(n, 1e-30))), float(n)
+
+
+def build_arms(*, telescopes: list[dict], telescope_names: list[str], stations: list[str], plants: dict,
+               loms: dict, transforms: dict | None, control: dict, source: dict, atmosphere: dict) -> list[ArmModel]:
+    """ArmModel per arm from the per-type artefacts and the config slices."""
+    rate = float(control["simulation_rate_hz"])
+    tt_cfg = control.get("tiptilt", {})
+    lp_cfg = control.get("lateral_pupil", {})
+    # common beam-state labels: the default LOM rows (dv, dw, dR, Z1..Z37, dX/dY at the Nasmyth and Coude foci);
+    # a LOM lacking rows (e.g. a train without a Coude focus output) contributes zero there
+    from imod.integrated.model import state_labels
+
+    n_z = max([sum(1 for s in loms[n]["beam_state"].values if str(s).startswith("Z")) for n in loms] or [37])
+    labels = state_labels(n_z)
+    for n in loms:
+        extra = [str(s) for s in loms[n]["beam_state"].values if str(s) not in labels]
+        labels += extra
+    arms = []
+    cache: dict = {}
+    for tel, name, station in zip(telescopes, telescope_names, stations, strict=True):
+        arm = ArmModel(telescope=name, station=station, aperture_diameter_m=float(tel["aperture_diameter_m"]),
+                       state_labels=labels)
+        if name in loms:
+            lom = loms[name]
+            arm.lom = _cached(cache, (name, "lom"), lambda lom=lom: _remap_rows(lom, labels))
+            arm.perturbation_labels = [str(p) for p in lom["perturbation"].values]
+            has_image = f"dX_{TIPTILT_OUTPUT}" in [str(s) for s in lom["beam_state"].values]
+            if has_image:
+                arm.tilt_to_image = tilt_to_image_matrix(arm.lom, labels, arm.perturbation_labels,
+                                                         arm.aperture_diameter_m, image=TIPTILT_OUTPUT)
+        if name in plants:
+            p = plants[name]
+            outs = [str(o) for o in p["output"].values]
+            mirror = [o for o in outs if o[:1] == "M" and o[1:2].isdigit() and o[2:3] == "_"]
+            arm.plant = _cached(cache, (name, "plant"), lambda p=p, outs=outs: {
+                "Ad": p["Ad"].values, "Bd": p["Bd"].values, "C": p["C"].values, "D": p["D"].values,
+                "inputs": [str(i) for i in p["input"].values], "outputs": outs})
+            arm.mirror_outputs = mirror
+            # the plant's own rate goes into its ports: a plant sampled at another rate than the simulation is
+            # a rate mismatch that the wiring check reports (naming both ends) before anything runs
+            arm.plant["rate_hz"] = 1.0 / float(p.attrs["dt_s"])
+            t = None if transforms is None else transforms.get(name)
+            if t is None:
+                raise ValueError(f"telescope {name!r}: no structure-to-LOM frame transform given")
+            arm.to_lom = _cached(cache, (name, "to_lom"), lambda t=t: np.asarray(t, float))
+        if tel.get("fast_tiptilt") and name in loms and tt_cfg.get("gain", 0.35) >= 0:
+            mirror = TIPTILT_MIRROR.get(tel["kind"])
+            if mirror is None or f"{mirror}_rx" not in arm.perturbation_labels:
+                raise ValueError(f"telescopes.{name}.fast_tiptilt: no tip/tilt mirror for kind {tel['kind']!r} "
+                                 f"in its LOM (expected {mirror}_rx, {mirror}_ry)")
+            arm.tiptilt_columns = (arm.perturbation_labels.index(f"{mirror}_rx"),
+                                   arm.perturbation_labels.index(f"{mirror}_ry"))
+            # sensed quantity: the image at the Coude focus; a train without that output (the AT file) senses
+            # the wavefront tilt Z2/Z3 of the beam instead (stated: same loop, sensor units m of Noll coefficient)
+            sense = ("dX", "dY") if arm.tilt_to_image is not None else None
+            arm.image_rows = ((labels.index(f"dX_{TIPTILT_OUTPUT}"), labels.index(f"dY_{TIPTILT_OUTPUT}"))
+                              if sense else (labels.index("Z2"), labels.index("Z3")))
+            mag = source.get("magnitude_v")
+            band = "V" if mag is not None else "H"
+            mag = mag if mag is not None else source["magnitude_h"]
+            f_tt = float(tt_cfg.get("sensor_rate_hz", 1000.0))
+            sig_rad, n_ph = centroid_noise_rad(
+                magnitude=mag, band=band, diameter_m=arm.aperture_diameter_m,
+                obscuration_ratio=float(tel["central_obscuration_ratio"]),
+                bandwidth_m=float(tt_cfg.get("bandwidth_m", 0.09e-6)), throughput=float(tt_cfg.get("throughput", 0.1)),
+                sample_rate_hz=f_tt, wavelength_m=float(tt_cfg.get("wavelength_m", 0.55e-6)),
+                r0_m=atmosphere["r0_m"], r0_wavelength_m=atmosphere["r0_wavelength_m"])
+            focal = (float(np.sqrt(abs(np.linalg.det(arm.tilt_to_image)))) if arm.tilt_to_image is not None
+                     else arm.aperture_diameter_m / 4.0)          # m of sensed quantity per rad on sky
+            arm.tiptilt = LoopSpec(base_rate_hz=rate, sensor_rate_hz=f_tt, gain=float(tt_cfg.get("gain", 0.35)),
+                                   latency_samples=int(tt_cfg.get("latency_samples", 1)),
+                                   actuator_frequency_hz=float(tt_cfg.get("actuator_frequency_hz", 200.0)),
+                                   actuator_damping=float(tt_cfg.get("actuator_damping", 0.7)),
+                                   noise_rms=focal * sig_rad if tt_cfg.get("noise", True) else 0.0)
+            arm.tiptilt_info = {"photons_per_sample": n_ph, "noise_rad": sig_rad, "focal_length_m": focal,
+                                "mirror": mirror}
+        if name in loms and lp_cfg.get("gain", 0.0) > 0:
+            arm.lateral = LoopSpec(base_rate_hz=rate, sensor_rate_hz=float(lp_cfg.get("sensor_rate_hz", 10.0)),
+                                   gain=float(lp_cfg["gain"]), latency_samples=int(lp_cfg.get("latency_samples", 1)))
+        arms.append(arm)
+    return arms
+
+
+def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms: dict, control: dict,
+                                 source: dict, atmosphere: dict, telescopes: list[dict], telescope_names: list[str],
+                                 stations: list[str], transforms: dict | None = None,
+                                 fringe_sensor_noise: bool = True) -> xr.Dataset:
+    """Integrated closed loop of one case (structure + optics + tip/tilt + lateral pupil + fringe tracking).
+
+    Returns the :func:`imod.control.loop.simulate_fringe_tracking` dataset (piston = the arms' total Z1) plus
+    ``beam_state`` (arm, beam_state, time) closed-loop, ``beam_state_open_loop_rms``, image motion open/closed,
+    tip/tilt commands and mirror rotations, pupil shift; attrs describe every loop.
+    """
+    from imod.control.fringe_sensor import FringeSensor
+    from imod.control.loop import simulate_fringe_tracking
+    from imod.integrated.wiring import block_model
+    from imod.photometry import photon_rate
+
+    arms = build_arms(telescopes=telescopes, telescope_names=telescope_names, stations=stations, plants=plants,
+                      loms=loms, transforms=transforms, control=control, source=source, atmosphere=atmosphere)
+    n_ho = disturbances.sizes.get("noll", 0)
+    model = block_model(arms, control=control, n_zernike_ho=n_ho)
+    model.check()                                   # mis-wired ports stop here, before anything runs
+    n_t = disturbances.sizes["time"]
+    rate = float(control["simulation_rate_hz"])
+    piston = disturbances["piston_opd"].values
+    tilt = disturbances["tilt"].values
+    zern = disturbances["zernike_opd"].values if "zernike_opd" in disturbances else None
+    noll = [int(j) for j in disturbances["noll"].values] if zern is not None else None
+    inputs = []
+    for i, arm in enumerate(arms):
+        if arm.plant is None:
+            inputs.append(None)
+            continue
+        if "structure_wind_force" not in disturbances:
+            raise ValueError(f"disturbances.nc: arm {i} ({arm.telescope}) has a structure plant but the file has no "
+                             "structure_wind_force (the disturbances rule needs the telescope's wind_load_cases)")
+        cases = [str(c) for c in disturbances["load_case"].values]
+        pre = "structure_wind_force_preroll" in disturbances
+        wf = disturbances["structure_wind_force"].values[i]
+        ga = disturbances["structure_ground_acceleration"].values[i]
+        if pre:   # the samples before t = 0: the structure enters the run in its stationary response
+            wf = np.concatenate([disturbances["structure_wind_force_preroll"].values[i], wf], axis=1)
+            ga = np.concatenate([disturbances["structure_ground_acceleration_preroll"].values[i], ga], axis=1)
+        u = []
+        for name in arm.plant["inputs"]:
+            if name.startswith("wind_"):
+                u.append(wf[cases.index(name[5:])])
+            elif name.startswith("ground_a"):
+                u.append(ga["xyz".index(name[-1])])
+            else:
+                raise ValueError(f"plant input {name!r} of telescope {arm.telescope!r}: no disturbance drives it")
+        inputs.append(np.asarray(u))
+    n_pre = disturbances.sizes.get("preroll", 0) if "structure_wind_force_preroll" in disturbances else 0
+    labels = arms[0].state_labels
+    z = np.zeros((len(arms), len(labels), n_t))
+    structure_beam_state(arms, inputs, z, preroll=n_pre)
+    has_struct = np.array([arm.plant is not None for arm in arms])
+    z_struct_rms = np.where(has_struct[:, None], z.std(axis=2), 0.0)
+    for i, arm in enumerate(arms):
+        atmosphere_beam_state(arm, piston_m=piston[i], tilt_rad=tilt[i],
+                              zernike_m=None if zern is None else zern[i], zernike_noll=noll, out=z[i])
+    iz1 = labels.index("Z1")
+    rows = [labels.index(f"dX_{TIPTILT_OUTPUT}"), labels.index(f"dY_{TIPTILT_OUTPUT}")]
+    z_open_rms = z.std(axis=2)
+    image_open = z[:, rows].copy()
+    piston_open = z[:, iz1].copy()
+    rng = np.random.default_rng(control["seed"])
+    loops = simulate_arm_loops(arms, z, np.random.default_rng(control["seed"] + 1))
+    z_cl = z
+    # fringe tracking across arms on the total piston (incl. structure and tip/tilt cross-coupling)
+    fs = control["fringe_sensor"]
+    d = min(t["aperture_diameter_m"] for t in telescopes)
+    obs = max(t["central_obscuration_ratio"] for t in telescopes)
+    ph = 2.0 * photon_rate(source["magnitude_h"], "H", diameter_m=d, bandwidth_m=fs["bandwidth_m"],
+                           throughput=fs["throughput"], obscuration_ratio=obs)
+    sensor = FringeSensor(wavelength_m=fs["wavelength_m"], bandwidth_m=fs["bandwidth_m"],
+                          sample_rate_hz=fs["sample_rate_hz"], latency_samples=fs["latency_samples"],
+                          photons_per_sample=ph / fs["sample_rate_hz"] if fringe_sensor_noise else np.inf,
+                          visibility=fs["visibility"],
+                          read_noise_e=fs["read_noise_e"])
+    dl, ctl = control["delay_line"], control["controller"]
+    ds = simulate_fringe_tracking(
+        z_cl[:, iz1], sample_rate_hz=rate, fringe_tracking=control["fringe_tracking"],
+        reference_arm=control["reference_arm"], sensor=sensor, kind=ctl["kind"], integral_gain=ctl["integral_gain"],
+        proportional_gain=ctl["proportional_gain"], piezo_frequency_hz=dl["piezo_frequency_hz"],
+        piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"],
+        acquisition=control["acquisition"], rng=rng)
+    ds.attrs["fsu_photons_per_sample"] = ph / fs["sample_rate_hz"]
+    ds.attrs["model"] = "integrated"
+    ds = ds.assign_coords(beam_state=("beam_state", np.array(labels, dtype=object)),
+                          axis2=("axis2", np.array(["x", "y"], dtype=object)))
+    ds["beam_state"].attrs.update(units="1", long_name="beam-state label (LOM rows)")
+    ds["axis2"].attrs.update(units="1", long_name="focal-plane / pupil axis")
+    ds["beam_state_closed_loop"] = var(z_cl, ("arm", "beam_state", "time"), "m",
+                                       "beam state z_i(t) with tip/tilt and pupil loops closed (Z1 before the DL)")
+    ds["beam_state_open_loop_rms"] = var(z_open_rms, ("arm", "beam_state"), "m",
+                                         "rms of the open-loop beam state (atmosphere + structure)")
+    ds["beam_state_structure_rms"] = var(z_struct_rms, ("arm", "beam_state"), "m",
+                                         "rms of the structure-induced beam state (wind + seismic through the LOM)")
+    ds["image_open_loop"] = var(image_open, ("arm", "axis2", "time"), "m",
+                                "image position at the Coude focus, tip/tilt loop open")
+    ds["image_closed_loop"] = var(z_cl[:, rows], ("arm", "axis2", "time"), "m",
+                                  "image position at the Coude focus, tip/tilt loop closed")
+    rot = np.stack([np.zeros((2, n_t)) if r is None else r for r in loops["tiptilt_rotation"]])
+    ds["tiptilt_rotation"] = var(rot, ("arm", "axis2", "time"), "rad",
+                                 "rotation (rx, ry) of the tip/tilt mirror (M2 on a UT, M6 on an AT)")
+    ds["piston_open_loop"] = var(piston_open, ("arm", "time"), "m", "arm piston Z1, all loops open")
+    ds.attrs["simulation_rate_hz"] = rate
+    for i, arm in enumerate(arms):
+        pre = f"arm{i}_"
+        ds.attrs[pre + "telescope"] = arm.telescope
+        ds.attrs[pre + "structure"] = int(arm.plant is not None)
+        ds.attrs[pre + "tiptilt"] = int(arm.tiptilt is not None)
+        if arm.tiptilt is not None:
+            info = arm.tiptilt_info
+            ds.attrs[pre + "tiptilt_mirror"] = info["mirror"]
+            ds.attrs[pre + "tiptilt_photons_per_sample"] = info["photons_per_sample"]
+            ds.attrs[pre + "tiptilt_noise_rad"] = info["noise_rad"]
+            ds.attrs[pre + "coude_focal_length_m"] = info["focal_length_m"]
+            ds.attrs[pre + "tiptilt_sensor_rate_hz"] = arm.tiptilt.sensor_rate_hz
+            ds.attrs[pre + "tiptilt_gain"] = arm.tiptilt.gain
+            ds.attrs[pre + "tiptilt_spec"] = json.dumps(dataclasses.asdict(arm.tiptilt), sort_keys=True)
+            ds.attrs[pre + "tiptilt_sensed"] = "image at the Coude focus" if arm.tilt_to_image is not None \
+                else "wavefront tilt Z2/Z3"
+        ds.attrs[pre + "lateral_pupil"] = int(arm.lateral is not None)
+    ds.attrs["block_model"] = json.dumps(model.to_dict(), sort_keys=True)
+    ds.attrs["reference_arm"] = int(control["reference_arm"])
+    return ds
+
+
+def structure_transforms(loms: dict, plants: dict, telescopes: dict, *, root: str = ".") -> dict:
+    """Per structured telescope type: (n_pert, n_mirror_out) map of structure-frame mirror motions to the LOM's
+    mirror-local frames (:func:`imod.integrated.frames.structure_to_lom`: optics layout vs the structure model
+    built at ``structure.altitude_deg``, lever arm from the node centroid to the optical vertex)."""
+    from pathlib import Path
+
+    from imod.integrated.frames import structure_geometry, structure_to_lom
+    from imod.optics.prescription import load_train
+    from imod.stages import optics_prescription
+
+    out = {}
+    for name, plant in plants.items():
+        tel = telescopes[name]
+        st = tel["structure"]
+        train = load_train(str(Path(root) / optics_prescription(tel)))
+        geo = structure_geometry(st["model"], st["altitude_deg"], Path(root) / st["tables"]["mirrors"], name=name)
+        outs = [str(o) for o in plant["output"].values]
+        mirror = [o for o in outs if o[:1] == "M" and o[1:2].isdigit() and o[2:3] == "_"]
+        pert = [str(p) for p in loms[name]["perturbation"].values]
+        out[name] = structure_to_lom(train, geo, perturbation_labels=pert, structure_outputs=mirror)
+    return out
