@@ -1,6 +1,8 @@
-"""Pipeline tier for the structure chain: `snakemake results/telescopes/UT/structure/plant_reduced.nc` on
-config/config.yaml in a temporary directory (≈ 60–70 s on 2 cores), then the issue's "must show" facts on the
-UT plant: H∞ error ≤ 2Σσ_truncated, wind-driven output rms within 2 %, 48 mirror outputs, labels, figures."""
+"""Pipeline tier for the structure chain and the integrated model: `snakemake
+results/telescopes/UT/structure/plant_reduced.nc` plus the UT-pair integrated cases on config/config.yaml in a
+temporary directory (≈ 100-120 s on 2 cores), then the issues' "must show" facts: on the UT plant H∞ error ≤
+2Σσ_truncated, wind-driven output rms within 2 %, 48 mirror outputs, labels, figures (issue 3); on the UT pair the
+loops reject what they should, the phase-screen modes have Noll's size, the pupil fields feed VINCI (issue 6)."""
 
 import json
 import shutil
@@ -17,6 +19,7 @@ from imod.structure.stages import plant_statespace
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.pipeline
 TARGET = "results/telescopes/UT/structure/plant_reduced.nc"
+INTEGRATED = ["results/cases/ut_pair/integrated_report.html", "results/cases/ut_pair_tiptilt_off/vinci.nc"]
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +28,7 @@ def ut(tmp_path_factory):
     shutil.copytree(ROOT / "config", wd / "config")
     shutil.copytree(ROOT / "data", wd / "data")
     cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(wd),
-           "--configfile", str(wd / "config/config.yaml"), "--cores", "2", TARGET]
+           "--configfile", str(wd / "config/config.yaml"), "--cores", "2", TARGET, *INTEGRATED]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=wd)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return wd / "results/telescopes/UT/structure"
@@ -73,3 +76,57 @@ def test_mirror_vector_and_state_space_labels(ut):
     g = np.asarray(sys_c.dcgain())
     gd = np.asarray(sys_d.dcgain())
     np.testing.assert_allclose(gd, g, rtol=1e-6, atol=1e-9 * np.abs(g).max())
+
+
+# ------------------------------------------------------------------ issue 6: the integrated model on the UT pair
+def _case(ut, case, name):
+    return read_dataset(ut.parents[2] / "cases" / case / name)
+
+
+def test_integrated_ut_pair_loops_and_wiring(ut):
+    import json
+
+    from imod.integrated.report import model_from_dict
+
+    cl = _case(ut, "ut_pair", "closed_loop.nc")
+    assert cl.attrs["model"] == "integrated" and cl.sizes["arm"] == 2
+    labels = [str(s) for s in cl["beam_state"].values]
+    assert labels[:5] == ["dv", "dw", "dR", "Z1", "Z2"] and "Z37" in labels and "dX_coude_focus" in labels
+    model = model_from_dict(json.loads(cl.attrs["block_model"]))
+    model.check()                                               # the stored wiring is consistent
+    assert {"arm0.structure", "arm0.tt_sensor", "arm1.tt_actuator", "fringe_sensor"} <= set(model.blocks)
+    # fast tip/tilt: the image motion at the Coude focus drops by > 5x per axis (measured ~20-40x)
+    o, c = cl["image_open_loop"].values.std(axis=-1), cl["image_closed_loop"].values.std(axis=-1)
+    assert np.all(c < 0.2 * o)
+    # fringe tracking across the arms: residual OPD well below the open-loop differential piston and < 300 nm
+    dp = (cl["piston_open_loop"].values[0] - cl["piston_open_loop"].values[1]).std()
+    assert cl["residual_opd_rms"].values.max() < min(0.3 * dp, 300e-9)
+    # the structure (wind + seismic through frames and LOM) contributes a real, sub-micron piston
+    iz1 = labels.index("Z1")
+    assert np.all((cl["beam_state_structure_rms"].values[:, iz1] > 20e-9)
+                  & (cl["beam_state_structure_rms"].values[:, iz1] < 2e-6))
+    off = _case(ut, "ut_pair_tiptilt_off", "closed_loop.nc")
+    np.testing.assert_array_equal(off["image_closed_loop"].values, off["image_open_loop"].values)
+
+
+def test_integrated_ut_pair_phase_screen_modes_have_noll_size(ut):
+    """Open-loop Z4..Z10 rms (atmosphere dominates) vs Noll (1976) for D/r0 = 8/1.1 at 2.2 um: the 4.2 s run covers
+    ~6 apertures of screen, so only the mean over 7 modes x 2 arms is compared (30 %)."""
+    from imod.phasescreen import noll_variance
+
+    cl = _case(ut, "ut_pair", "closed_loop.nc")
+    labels = [str(s) for s in cl["beam_state"].values]
+    rows = [labels.index(f"Z{j}") for j in range(4, 11)]
+    rad = 2 * np.pi / 2.2e-6
+    ratio = (cl["beam_state_open_loop_rms"].values[:, rows] * rad) ** 2 / np.array(
+        [noll_variance(j) * (8.0 / 1.1) ** (5 / 3) for j in range(4, 11)])
+    assert 0.7 < ratio.mean() < 1.3
+
+
+def test_integrated_ut_pair_coupling_with_and_without_tiptilt(ut):
+    on = _case(ut, "ut_pair", "vinci.nc")["coupling_efficiency"].values
+    off = _case(ut, "ut_pair_tiptilt_off", "vinci.nc")["coupling_efficiency"].values
+    assert np.all(on.mean(axis=0) > 2 * off.mean(axis=0))     # measured 0.086/0.077 vs 0.017/0.005
+    assert np.all(on.mean(axis=0) < 0.3)                      # K band, D/r0 = 7.3, no AO: far below 0.8145
+    html = (ut.parents[2] / "cases/ut_pair/integrated_report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 5

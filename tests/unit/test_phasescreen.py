@@ -19,11 +19,9 @@ G = special.gamma
 C = atm.VON_KARMAN_CONSTANT
 
 
-def noll_variance(j: int) -> float:
-    """Kolmogorov <a_j^2> [rad2] per (D/r0)^(5/3), Noll 1976 diagonal in closed form (physics.md 1.4)."""
-    n, _ = noll_to_nm(j)
-    weber = G(14 / 3) * G(n - 5 / 6) / (2 ** (14 / 3) * G(17 / 6) ** 2 * G(n + 23 / 6))
-    return (n + 1) * 8 * np.pi * C * np.pi ** (5 / 3) * weber
+# the closed form lives in the library (used by the pipeline tier too); checked against Noll's published numbers in
+# test_noll_closed_form_reproduces_published_values
+noll_variance = ps.noll_variance
 
 
 def von_karman_variance(n: int, diameter_m: float, outer_scale_m: float | None) -> float:

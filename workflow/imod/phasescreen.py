@@ -460,6 +460,20 @@ def _shift_series(strip: np.ndarray, pixels: np.ndarray, projector: np.ndarray, 
     return out
 
 
+def noll_variance(j: int) -> float:
+    """Kolmogorov variance <a_j^2> [rad^2] of Noll mode j per (D/r0)^(5/3) (Noll 1976 diagonal, closed form with
+    the Weber-Schafheitlin integral; physics.md 1.4): 0.4489 (Z2, Z3), 0.02322 (Z4-Z6), 0.00619 (Z7-Z10), ..."""
+    from scipy.special import gamma
+
+    from imod.optics.zernike import noll_to_nm
+
+    n, _ = noll_to_nm(int(j))
+    if n < 1:
+        raise ValueError(f"j = {j}: piston (j = 1) has infinite Kolmogorov variance; expected j >= 2")
+    weber = gamma(14 / 3) * gamma(n - 5 / 6) / (2 ** (14 / 3) * gamma(17 / 6) ** 2 * gamma(n + 23 / 6))
+    return float((n + 1) * 8 * np.pi * VON_KARMAN_CONSTANT * np.pi ** (5 / 3) * weber)
+
+
 def _noll_list(noll) -> list[int]:
     message = f"noll must be a non-empty sequence of distinct Noll indices in 1..{MAX_NOLL}, got {noll!r}"
     if isinstance(noll, str | bytes) or not isinstance(noll, Iterable):

@@ -80,9 +80,9 @@ def tilt_figure(cl) -> str:
     fs = float(cl.attrs["simulation_rate_hz"])
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for i in range(cl.sizes["arm"]):
-        if not int(cl.attrs.get(f"arm{i}_tiptilt", 0)):
-            continue
-        focal = float(cl.attrs[f"arm{i}_coude_focal_length_m"])
+        if not int(cl.attrs.get(f"arm{i}_tiptilt", 0)) or not np.any(cl["image_open_loop"].values[i]):
+            continue                       # no tip/tilt loop, or a train without a Coude image (senses Z2/Z3)
+        focal = float(cl.attrs[f"arm{i}_tiptilt_scale_m_per_rad"])
         for key, lab in (("image_open_loop", "tip/tilt open"), ("image_closed_loop", "tip/tilt closed")):
             x = cl[key].values[i] / focal * 206264.806e3     # on-sky mas
             f, p = _psd(x, fs)

@@ -265,7 +265,7 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
             ds.attrs[pre + "tiptilt_mirror"] = info["mirror"]
             ds.attrs[pre + "tiptilt_photons_per_sample"] = info["photons_per_sample"]
             ds.attrs[pre + "tiptilt_noise_rad"] = info["noise_rad"]
-            ds.attrs[pre + "coude_focal_length_m"] = info["focal_length_m"]
+            ds.attrs[pre + "tiptilt_scale_m_per_rad"] = info["focal_length_m"]   # sensed m per rad on sky
             ds.attrs[pre + "tiptilt_sensor_rate_hz"] = arm.tiptilt.sensor_rate_hz
             ds.attrs[pre + "tiptilt_gain"] = arm.tiptilt.gain
             ds.attrs[pre + "tiptilt_spec"] = json.dumps(dataclasses.asdict(arm.tiptilt), sort_keys=True)
