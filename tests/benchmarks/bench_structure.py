@@ -3,14 +3,25 @@
 Builds the UT plant from config/config.yaml through the pipeline stages (FE export → K/M import → plant →
 reduction), then simulates the full and the reduced discrete plant for 10 s at 4 kHz under the wind and
 seismic inputs with imod's ModalSimulator, python-control ``forced_response`` and ``scipy.signal.dlsim`` on
-the same discrete system, and prints times, ratios and the largest relative output difference. Finally it
-times balanced truncation of the elastic UT plant with ≥ 1000 states.
+the same discrete system, in one run, and prints times, ratios and the largest relative output difference.
 
-Run:  .venv/bin/python tests/benchmarks/bench_structure.py        (≈ 2–4 min on 2 cores)
+Timing. ``ModalSimulator(Ad, Bd, C, D)`` does all plant-dependent work once (modal form: one eig of a dense Ad;
+lifted matrices) and ``.simulate(u)`` is then called for every input history (several cases, several arms of
+one telescope type: issue 6); both are timed separately (min and median of ``--repeat`` runs). Two ratios are
+printed per peer: simulate only (the set-up reused, which is how the integrated model uses it) and set-up +
+simulate (one simulation from scratch). The peers have no set-up to reuse. The flop count of the simulator's
+algorithm and the floor of the modal form, 2 p n + 2 n m + 4 n flops per sample, are converted to GFLOP/s and
+compared with a float64 GEMM peak measured here (DGEMM 1000³, and the simulator's own output-GEMM shape).
+
+It then simulates 8 input histories through the reduced plant as one batch and as a loop, and finally times
+balanced truncation of the elastic UT plant with ≥ 1000 states (``--skip-bt`` leaves that out).
+
+Run:  OPENBLAS_NUM_THREADS=1 .venv/bin/python tests/benchmarks/bench_structure.py   (≈ 2–4 min on 2 cores)
 """
 
 from __future__ import annotations
 
+import argparse
 import tempfile
 import time
 from pathlib import Path
@@ -30,16 +41,66 @@ from imod.structure.stages import fem_export_stage, fill_defaults, modal_stage, 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def best_of(fn, repeat=3):
+def timed(fn, repeat):
+    """(min, median) wall time [s] over ``repeat`` calls, and the last result."""
     times, out = [], None
     for _ in range(repeat):
         t = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t)
-    return min(times), out
+    return float(np.min(times)), float(np.median(times)), out
+
+
+def dgemm_peak(shapes, repeat=7):
+    """Best float64 GEMM rate [GFLOP/s] per (rows, K, cols) shape, C-contiguous operands."""
+    rng = np.random.default_rng(0)
+    out = {}
+    for r, k, c in shapes:
+        a, b = rng.normal(size=(r, k)), rng.normal(size=(k, c))
+        out[(r, k, c)] = 2 * r * k * c / timed(lambda a=a, b=b: a @ b, repeat)[0] / 1e9
+    return out
+
+
+def rel_diff(y, ref):
+    """Largest |y − ref| relative to each output's largest |ref|."""
+    scale = np.abs(ref).max(axis=1, keepdims=True)
+    return float(np.max(np.abs(y - ref) / np.where(scale > 0, scale, 1.0)))
+
+
+def bench_plant(name, ds, u, repeat, peer_repeat, peak):
+    Ad, Bd, C, D = (ds[k].values for k in ("Ad", "Bd", "C", "D"))
+    dt = ds.attrs["dt_s"]
+    n, m, N = Ad.shape[0], u.shape[0], u.shape[1]
+    ts_min, ts_med, sim = timed(lambda: ModalSimulator(Ad, Bd, C, D), repeat)
+    t_min, t_med, y = timed(lambda: sim.simulate(u), repeat)
+    sysd = ct.ss(Ad, Bd, C, D, dt)
+    ct_min, ct_med, r = timed(lambda: ct.forced_response(sysd, U=u).outputs, peer_repeat)
+    sp_min, sp_med, yd = timed(lambda: dlsim((Ad, Bd, C, D, dt), u.T)[1].T, peer_repeat)
+    p = sim.p
+    floor = 2 * p * n + 2 * n * m + 4 * n
+    print(f"{name:8s} plant: {n} states ({sim.path}, {sim.nz} complex modes of which {sim.nz - sim.nzs} FIR, "
+          f"{sim.ng} general blocks), {C.shape[0]} outputs ({p} not identically zero), {m} inputs, {N} steps, "
+          f"chunk L = {sim.L}")
+    print(f"  imod set-up (ModalSimulator)  min {1e3 * ts_min:8.2f} ms  median {1e3 * ts_med:8.2f} ms")
+    print(f"  imod simulate                 min {1e3 * t_min:8.2f} ms  median {1e3 * t_med:8.2f} ms")
+    for peer, (pmin, pmed), ref in (("control.forced_response", (ct_min, ct_med), r),
+                                    ("scipy.signal.dlsim", (sp_min, sp_med), yd)):
+        print(f"  {peer:24s} min {pmin:7.3f} s  median {pmed:7.3f} s   ratio simulate-only "
+              f"{pmin / t_min:6.1f}x (median {pmed / t_med:6.1f}x), set-up + simulate {pmin / (ts_min + t_min):6.1f}x"
+              f"   max rel diff {rel_diff(y, ref):.2e}")
+    fl = sim.flops_per_sample * N
+    print(f"  flops: algorithm {fl / 1e9:.3f} GFLOP -> {fl / t_min / 1e9:5.1f} GFLOP/s; modal-form floor "
+          f"2pn+2nm+4n = {floor * N / 1e9:.3f} GFLOP -> {floor * N / t_min / 1e9:5.1f} GFLOP/s; DGEMM peak "
+          f"{peak:5.1f} GFLOP/s (floor at peak: {1e3 * floor * N / peak / 1e9:.2f} ms)")
+    return sim
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeat", type=int, default=7, help="runs of the imod set-up and simulate (min, median)")
+    ap.add_argument("--peer-repeat", type=int, default=3, help="runs of each peer on the reduced plant")
+    ap.add_argument("--skip-bt", action="store_true", help="leave out the balanced-truncation timing")
+    args = ap.parse_args()
     schema = yaml.safe_load((ROOT / "workflow/schemas/config.schema.yaml").read_text())
     cfg = next(iter(resolve_cases(yaml.safe_load((ROOT / "config/config.yaml").read_text()), schema,
                                   root=ROOT).values()))
@@ -56,21 +117,23 @@ def main():
         ser = disturbance_series(cfg["wind"], cfg["seismic"], st["wind_load_cases"], sample_rate_hz=fs,
                                  n_samples=n, root=ROOT)
         u = np.vstack([ser[str(i)] for i in full["input"].values])
-        for name, ds in (("full", full), ("reduced", red)):
-            Ad, Bd, C, D = (ds[k].values for k in ("Ad", "Bd", "C", "D"))
-            dt = ds.attrs["dt_s"]
-            t_imod, y = best_of(lambda Ad=Ad, Bd=Bd, C=C, D=D: ModalSimulator(Ad, Bd, C, D).simulate(u))
-            sysd = ct.ss(Ad, Bd, C, D, dt)
-            t_ct, r = best_of(lambda sysd=sysd: ct.forced_response(sysd, U=u).outputs, repeat=1)
-            t_sp, yd = best_of(lambda Ad=Ad, Bd=Bd, C=C, D=D, dt=dt: dlsim((Ad, Bd, C, D, dt), u.T)[1].T, repeat=1)
-            scale = np.abs(yd).max(axis=1, keepdims=True)
-            scale = np.where(scale > 0, scale, 1.0)
-            e_ct = np.max(np.abs(y - r) / scale)
-            e_sp = np.max(np.abs(y - yd) / scale)
-            print(f"{name:8s} plant: {Ad.shape[0]} states, {C.shape[0]} outputs, {u.shape[0]} inputs, {n} steps")
-            print(f"  imod ModalSimulator {t_imod:8.3f} s")
-            print(f"  control.forced_response {t_ct:8.3f} s  ratio {t_ct / t_imod:6.1f}x  max rel diff {e_ct:.2e}")
-            print(f"  scipy.signal.dlsim      {t_sp:8.3f} s  ratio {t_sp / t_imod:6.1f}x  max rel diff {e_sp:.2e}")
+        L = ModalSimulator(red["Ad"].values, red["Bd"].values, red["C"].values, red["D"].values).L
+        peaks = dgemm_peak([(1000, 1000, 1000), (256, 133 + L * u.shape[0], L * 43)])
+        peak = max(peaks.values())
+        print("DGEMM peak (1 process; OPENBLAS_NUM_THREADS as set): "
+              + ", ".join(f"{r}x{k}x{c}: {g:.1f} GFLOP/s" for (r, k, c), g in peaks.items()))
+        bench_plant("full", full, u, args.repeat, 1, peak)
+        sim = bench_plant("reduced", red, u, args.repeat, args.peer_repeat, peak)
+        # batch: 8 independent input histories (e.g. 8 arms of one telescope type) through the same plant
+        rng = np.random.default_rng(1)
+        ub = np.stack([np.roll(u, int(s), axis=1) * g for s, g in zip(rng.integers(0, n, 8), rng.uniform(0.5, 2, 8),
+                                                                          strict=True)])
+        tb, _, yb = timed(lambda: sim.simulate(ub), max(2, args.repeat // 2))
+        tl, _, yl = timed(lambda: np.stack([sim.simulate(x) for x in ub]), max(2, args.repeat // 2))
+        print(f"reduced plant, batch of 8 histories: one call {1e3 * tb:.1f} ms, loop {1e3 * tl:.1f} ms, "
+              f"max |batch - loop| / max |loop| = {np.abs(yb - yl).max() / np.abs(yl).max():.1e}")
+        if args.skip_bt:
+            return
         # balanced truncation of a >= 1000-state model: the UT plant with 520 modes
         st_big = dict(st, n_modes=520)
         t = time.perf_counter()
