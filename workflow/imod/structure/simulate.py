@@ -35,6 +35,9 @@ rounding (tests: rel. 1e-9). The modal transform refuses near-defective dense Ad
 
 from __future__ import annotations
 
+import os
+import threading
+
 import numpy as np
 import scipy.linalg as sla
 
@@ -45,6 +48,11 @@ QMAX_FIR = 8            # fast modes whose chunk multiplier falls below 2^-56 wi
 PANEL_ROWS = 384        # chunk rows (all batch members) per panel: work arrays near the L2 size (measured)
 PANEL_MIN_CHUNKS = 128  # but at least this many chunks per panel (batches: fewer, larger panels; measured)
 RANGE_DECADES = 200.0   # largest |mu|^-P in the rescaled panel scan, decades (float64 overflows at ~308)
+
+
+#: worker threads for the output stage (the GEMMs of independent panels); ``min(2, cpu count)`` by default,
+#: set ``IMOD_OUTPUT_THREADS=1`` to keep the simulator on one core
+OUTPUT_THREADS = int(os.environ.get("IMOD_OUTPUT_THREADS", min(2, os.cpu_count() or 1)))
 
 
 def _blocks(Ad: np.ndarray) -> list[slice] | None:
@@ -323,6 +331,7 @@ class ModalSimulator:
         # per simulated sample: the two GEMMs (E, then [S U] G) and the panel scan (3 complex ops per slow mode)
         self.flops_per_sample = 2 * (n2 + L * m) * p + 2 * m * n2 + 14 * self.nzs / L
         self._panel_cache: dict[int, tuple] = {}
+        self._w_cache: dict[tuple, np.ndarray] = {}
 
     def _panel_consts(self, P):
         """(mu^k for k = 0..P, mu^-(k+1) for k = 0..P-1) of the slow modes, cached per panel length P."""
@@ -372,17 +381,46 @@ class ModalSimulator:
         fir = self.mu[nzs:][None, :] ** np.arange(Q)[:, None] if Q else None
         direct = self.rows.size == self.p_all
         bufs = {}
+        Wall = self._w_cache.get((nb, nc, Kw))
+        if Wall is None:                  # chunk inputs/states of all panels; kept for repeated calls if < 64 MB
+            Wall = np.empty((nb, nc, Kw))
+            if Wall.nbytes < 64 * 2**20:
+                self._w_cache = {(nb, nc, Kw): Wall}
+        local = threading.local()
+
+        def outputs(W, t0, pc):
+            # outputs: GEMM into a cache-resident panel buffer, then one contiguous copy into y (full cache
+            # lines, no read-for-ownership of the output); skipped zero outputs are spread out in the cache
+            ns = pc * L
+            key = (nb, ns)
+            if getattr(local, "key", None) != key:
+                local.key = key
+                local.Yp = np.empty((nb, ns, p))
+                local.Yg = None if direct else np.zeros((nb, ns, self.p_all))   # zero gaps stay zero
+            Yp, Yg = local.Yp, local.Yg
+            np.matmul(W, self.G, out=Yp.reshape(nb, pc, L * p))
+            if not direct:
+                self._spread(Yp, Yg)
+            np.copyto(Yall[:, t0:t0 + ns], Yp if direct else Yg)
+
+        # the panel outputs are independent once the panel's states are known: they run on a worker thread
+        # while the main thread computes the next panel's states (numpy releases the GIL in matmul/copy)
+        n_panels = -(-nc // P)
+        pool = None
+        if OUTPUT_THREADS > 1 and n_panels > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            pool = ThreadPoolExecutor(OUTPUT_THREADS - 1)
+        futures = []
         for c0 in range(0, nc, P):
             pc = min(P, nc - c0)
             if pc not in bufs:
-                W = np.empty((nb, pc, Kw))
                 E = np.empty((nb, pc, n2))
                 T = np.empty((nb, pc + 1, nzs), complex)
-                Yp = np.empty((nb, pc * L, p))
-                Yg = None if direct else np.zeros((nb, pc * L, self.p_all))   # zero gaps stay zero
-                bufs[pc] = (W, E, T, Yp, Yg, W[..., n2:], W[..., :2 * nz].view(complex),
-                            E[..., :2 * nz].view(complex), *self._panel_consts(pc))
-            W, E, T, Yp, Yg, Uv, Sz, Ez, pw, inv = bufs[pc]
+                bufs[pc] = (E, T, E[..., :2 * nz].view(complex), *self._panel_consts(pc))
+            E, T, Ez, pw, inv = bufs[pc]
+            W = Wall[:, c0:c0 + pc]                               # kept per panel: outputs may run later
+            Uv, Sz = W[..., n2:], W[..., :2 * nz].view(complex)
             # the panel's chunk inputs, input-major: column q*L + l = input q at sample l of the chunk
             t0, t1 = c0 * L, min((c0 + pc) * L, N)
             nfull = (t1 - t0) // L
@@ -411,14 +449,14 @@ class ModalSimulator:
                 hist[:, :Q] = hist[:, pc:pc + Q]
             if Sg is not None:
                 W[..., 2 * nz:n2] = Sg[:, c0:c0 + pc]
-            ns = pc * L                                           # samples of this panel
-            # outputs: GEMM into a cache-resident panel buffer, then one contiguous copy into y (full cache
-            # lines, no read-for-ownership of the output); skipped zero outputs are spread out in the cache
-            np.matmul(W, self.G, out=Yp.reshape(nb, pc, L * p))
-            if not direct:
-                self._spread(Yp, Yg)
-                Yp = Yg
-            np.copyto(Yall[:, t0:t0 + ns], Yp)
+            if pool is None:
+                outputs(W, t0, pc)
+            else:
+                futures.append(pool.submit(outputs, W, t0, pc))
+        if pool is not None:
+            for f in futures:
+                f.result()
+            pool.shutdown()
         y = Yall[:, :N].transpose(0, 2, 1)
         return y[0] if u.ndim == 2 else y
 
