@@ -176,3 +176,25 @@ def test_bad_inputs_name_the_argument():
     Q, _ = np.linalg.qr(rng.normal(size=(4, 4)))             # densely mixed: the modal transform is singular
     with pytest.raises(ValueError, match=r"Ad is \(near\) defective: modal transform condition number"):
         ModalSimulator(Q.T @ J @ Q, Q.T @ np.ones((4, 1)), np.ones((1, 4)), np.zeros((1, 1)))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_discarded_preroll_equals_the_tail_of_the_full_run(monkeypatch, threads):
+    """discard = k (panels before k get states only) returns exactly samples k.. of the full run, for k at, before
+    and inside panel boundaries and with the output stage on one or two threads."""
+    rng = np.random.default_rng(21)
+    Ad, Bd, C, D = _dense_with_fast_pole(rng)
+    u = rng.normal(size=(2, 3, 5003))
+    monkeypatch.setattr(simmod, "PANEL_ROWS", 64)
+    monkeypatch.setattr(simmod, "PANEL_MIN_CHUNKS", 1)
+    monkeypatch.setattr(simmod, "OUTPUT_THREADS", threads)
+    sim = ModalSimulator(Ad, Bd, C, D)
+    full = sim.simulate(u)
+    ref = np.stack([_ref(Ad, Bd, C, D, ub) for ub in u])
+    assert max(_rel(full[b], ref[b]) for b in range(2)) < 1e-9
+    for k in (0, 1, 255, 256, 257, 4000, 5003):
+        tail = sim.simulate(u, discard=k)
+        assert tail.shape == (2, C.shape[0], 5003 - k)
+        np.testing.assert_array_equal(tail, full[..., k:])
+    with pytest.raises(ValueError, match="discard = 5004"):
+        sim.simulate(u, discard=5004)

@@ -87,8 +87,9 @@ def disturbances_stage(geometry: xr.Dataset, *, atmosphere: dict, aperture_diame
     if structure is not None:
         from imod.structure.disturbances import add_structural_disturbances
 
-        # preroll (integrated model): the structure starts in its stationary response at t = 0 (8 s > 5 decay
-        # times 1/(zeta omega) of the 2 %-damped modes above 2.5 Hz); no preroll for the other cases
+        # preroll (integrated model): the structure starts in its stationary response at t = 0. 8 s = 5.9 decay
+        # times 1/(zeta omega) of the slowest UT mode (5.85 Hz, zeta = 2 %: 1.36 s; AT modes are faster), so the
+        # start transient is below 0.3 %; no preroll for the other cases
         pre = int(round(8.0 * simulation_rate_hz)) if phase_screen is not None else 0
         ds = add_structural_disturbances(ds, **structure, sample_rate_hz=simulation_rate_hz, n_samples=n_samples,
                                          preroll_samples=min(pre, n_samples - n_keep))

@@ -136,17 +136,21 @@ def atmosphere_beam_state(arm: ArmModel, *, piston_m: np.ndarray, tilt_rad: np.n
     return a
 
 
-def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], out: np.ndarray, *,
-                         preroll: int = 0) -> None:
-    """Write S_i T_i G_i(u_i) into ``out[i]`` (n_arm, n_state, n_t) for arms with a structure plant (others are
-    left untouched); arms sharing a plant are simulated as one batch. ``inputs[i]`` (n_in, preroll + n_t): the
-    first ``preroll`` samples precede t = 0 and are simulated but not returned."""
+def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], shape: tuple[int, int, int], *,
+                         preroll: int = 0) -> np.ndarray:
+    """S_i T_i G_i(u_i) of every arm, shape ``(n_arm, n_state, n_t)`` (zero for arms without a structure plant).
+
+    Arms sharing a plant are simulated as one batch; when that batch is the whole array the simulator's output
+    array is returned as is (no copy: its memory layout is time-major). ``inputs[i]`` (n_in, preroll + n_t): the
+    first ``preroll`` samples precede t = 0; their states are propagated, their outputs not computed.
+    """
     from imod.structure.simulate import ModalSimulator
 
     groups: dict[int, list[int]] = {}
     for i, arm in enumerate(arms):
         if arm.plant is not None:
             groups.setdefault(id(arm.plant), []).append(i)
+    out = None
     for idx in groups.values():
         if any(arms[i].to_lom is not arms[idx[0]].to_lom or arms[i].lom is not arms[idx[0]].lom for i in idx):
             raise ValueError("arms sharing a plant must share its LOM and frame transform objects")
@@ -157,8 +161,13 @@ def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], 
         st = arm0.lom @ arm0.to_lom
         sim = ModalSimulator(plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows],
                              st @ np.asarray(plant["D"])[rows])
-        y = sim.simulate(np.stack([inputs[i] for i in idx]))        # (batch, n_state, preroll + n_t)
-        out[idx] = y[..., preroll:]
+        y = sim.simulate(np.stack([inputs[i] for i in idx]), discard=preroll)     # (batch, n_state, n_t)
+        if len(groups) == 1 and idx == list(range(len(arms))) and y.shape == tuple(shape):
+            return y
+        if out is None:
+            out = np.zeros(shape)
+        out[idx] = y
+    return np.zeros(shape) if out is None else out
 
 
 def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Generator) -> dict:

@@ -32,6 +32,15 @@ TIPTILT_MIRROR = {"UT": "M2", "AT": "M6"}
 TIPTILT_OUTPUT = "coude_focus"
 
 
+def _rms_about_mean(z: np.ndarray) -> np.ndarray:
+    """Standard deviation over the last axis in one pass (sum and sum of squares; z is m-scale, no cancellation
+    issue at float64), for arrays in any memory layout."""
+    n = z.shape[-1]
+    s1 = z.sum(axis=-1)
+    s2 = np.einsum("...t,...t->...", z, z)
+    return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
+
+
 def _remap_rows(lom: xr.Dataset, labels: list[str]) -> np.ndarray:
     """LOM sensitivity on the common beam-state labels (zero rows where the LOM has no such state)."""
     own = [str(s) for s in lom["beam_state"].values]
@@ -201,16 +210,15 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
         inputs.append(np.asarray(u))
     n_pre = disturbances.sizes.get("preroll", 0) if "structure_wind_force_preroll" in disturbances else 0
     labels = arms[0].state_labels
-    z = np.zeros((len(arms), len(labels), n_t))
-    structure_beam_state(arms, inputs, z, preroll=n_pre)
+    z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre)
     has_struct = np.array([arm.plant is not None for arm in arms])
-    z_struct_rms = np.where(has_struct[:, None], z.std(axis=2), 0.0)
+    z_struct_rms = np.where(has_struct[:, None], _rms_about_mean(z), 0.0)
     for i, arm in enumerate(arms):
         atmosphere_beam_state(arm, piston_m=piston[i], tilt_rad=tilt[i],
                               zernike_m=None if zern is None else zern[i], zernike_noll=noll, out=z[i])
     iz1 = labels.index("Z1")
     rows = [labels.index(f"dX_{TIPTILT_OUTPUT}"), labels.index(f"dY_{TIPTILT_OUTPUT}")]
-    z_open_rms = z.std(axis=2)
+    z_open_rms = _rms_about_mean(z)
     image_open = z[:, rows].copy()
     piston_open = z[:, iz1].copy()
     rng = np.random.default_rng(control["seed"])

@@ -345,7 +345,7 @@ class ModalSimulator:
             c = self._panel_cache[P] = (pw, inv)
         return c
 
-    def simulate(self, u: np.ndarray) -> np.ndarray:
+    def simulate(self, u: np.ndarray, *, discard: int = 0) -> np.ndarray:
         """Outputs for inputs u, zero initial state.
 
         Parameters
@@ -353,6 +353,10 @@ class ModalSimulator:
         u : (m, N) or (batch, m, N) array
             Input history (inputs × samples), or ``batch`` independent histories through the same plant
             (one set of GEMMs over all of them).
+        discard : int
+            Leading samples whose outputs are not wanted (a preroll that brings the state to its stationary
+            response): their states are propagated but the output GEMMs of the panels that end before
+            ``discard`` are skipped; the result starts at sample ``discard``.
 
         Returns
         -------
@@ -369,10 +373,14 @@ class ModalSimulator:
             raise ValueError(f"u has {m} inputs (shape {u.shape}), the system {self.m}")
         L, n2, nz, nzs, p = self.L, self.n2, self.nz, self.nzs, self.p
         nc = -(-N // L)                                           # chunks (the last one zero-padded)
-        Yall = np.empty((nb, nc * L, self.p_all))
+        if not 0 <= int(discard) <= N:
+            raise ValueError(f"discard = {discard}: expected 0 <= discard <= N = {N}")
+        discard = int(discard)
+        P = max(1, min(max(PANEL_ROWS // nb, PANEL_MIN_CHUNKS), self.P_max, nc)) if N else 1   # chunks per panel
+        first = (discard // (P * L)) * P * L                      # first sample whose panel's outputs are computed
+        Yall = np.empty((nb, nc * L - first, self.p_all))
         if N == 0:
             return Yall.transpose(0, 2, 1)[0] if u.ndim == 2 else Yall.transpose(0, 2, 1)
-        P = max(1, min(max(PANEL_ROWS // nb, PANEL_MIN_CHUNKS), self.P_max, nc))   # chunks per panel
         Sg = self._general_states(u3, nc) if self.ng else None
         Kw = n2 + L * m
         z = np.zeros((nb, nzs), complex)                          # slow-mode state at the panel start
@@ -401,7 +409,7 @@ class ModalSimulator:
             np.matmul(W, self.G, out=Yp.reshape(nb, pc, L * p))
             if not direct:
                 self._spread(Yp, Yg)
-            np.copyto(Yall[:, t0:t0 + ns], Yp if direct else Yg)
+            np.copyto(Yall[:, t0 - first:t0 - first + ns], Yp if direct else Yg)
 
         # the panel outputs are independent once the panel's states are known: they run on a worker thread
         # while the main thread computes the next panel's states (numpy releases the GIL in matmul/copy)
@@ -449,6 +457,8 @@ class ModalSimulator:
                 hist[:, :Q] = hist[:, pc:pc + Q]
             if Sg is not None:
                 W[..., 2 * nz:n2] = Sg[:, c0:c0 + pc]
+            if t0 + pc * L <= first:
+                continue                                          # a discarded panel: states only
             if pool is None:
                 outputs(W, t0, pc)
             else:
@@ -457,7 +467,7 @@ class ModalSimulator:
             for f in futures:
                 f.result()
             pool.shutdown()
-        y = Yall[:, :N].transpose(0, 2, 1)
+        y = Yall[:, discard - first:N - first].transpose(0, 2, 1)
         return y[0] if u.ndim == 2 else y
 
     def _spread(self, Yp, Yg):
