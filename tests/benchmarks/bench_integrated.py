@@ -182,6 +182,18 @@ def dgemm_rate(n: int = 2000, reps: int = 3) -> float:
     return 2 * n**3 / t
 
 
+def dgemm_rate_one_core() -> float:
+    """DGEMM rate of one core (a subprocess with OPENBLAS_NUM_THREADS=1)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.path.insert(0, 'tests/benchmarks'); import bench_integrated as b; "
+            "print(b.dgemm_rate())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1"))
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def _time(f):
     t0 = time.perf_counter()
     f()
@@ -233,8 +245,11 @@ def main():
     rate = dgemm_rate()
     floor = flops / rate
     print(f"FLOP floor: {flop_step} flop/arm/step x {args.arms} arms x {n_t} steps = {flops:.3e} flop; DGEMM "
-          f"{rate / 1e9:.1f} GFLOP/s -> floor {floor:.3f} s; ours single-rate / floor = {t_ours / floor:.2f}, "
-          f"multi-rate / floor = {t_multi:.3f}/{floor:.3f} = {t_multi / floor:.2f}")
+          f"{rate / 1e9:.1f} GFLOP/s (all cores) -> floor {floor:.3f} s; ours single-rate / floor = "
+          f"{t_ours / floor:.2f}, multi-rate / floor = {t_multi:.3f}/{floor:.3f} = {t_multi / floor:.2f}")
+    rate1 = dgemm_rate_one_core()
+    print(f"  at the one-core DGEMM peak {rate1 / 1e9:.1f} GFLOP/s: floor {flops / rate1:.3f} s; multi-rate / floor "
+          f"= {t_multi / (flops / rate1):.2f} (the loops' recursions are serial, only the structure GEMMs use 2 cores)")
     if args.skip_peer:
         return
     arm_models = build_arms(telescopes=[single["telescopes"]["UT"]] * args.arms,
