@@ -14,6 +14,12 @@ with open(workflow.source_path("../schemas/config.schema.yaml")) as _fh:
 # A config with a `campaign:` section (config/campaigns/<name>.yaml) expands into its cases (imod.campaign);
 # CAMPAIGN is None otherwise and CASES are the config's own `cases`.
 CAMPAIGN = None
+# Snakemake deep-merges --configfile/--config over the Snakefile's configfile (config/config.yaml); for `cases`
+# that would add the default cases to every other config. A config given on the command line with `cases`
+# replaces them: its cases are the ones that run.
+_OVERRIDE = workflow.config_settings.overwrite_config or {}
+if "cases" in _OVERRIDE:
+    config["cases"] = _OVERRIDE["cases"]
 try:
     if config.get("campaign"):
         CAMPAIGN = expand_campaign(config, SCHEMA, root=".", overrides=workflow.config_settings.overwrite_config)
