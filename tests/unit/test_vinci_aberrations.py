@@ -205,14 +205,11 @@ def test_bad_inputs_name_the_argument():
 
 
 # ---------------------------------------------------------------- VINCI plumbing (tests/unit/test_vinci.py set-up)
-FIELD48 = flat_top_field(exit_pupil_diameter_m=0.018, n_points=48)[:2]
-BASE = dict(simulation_rate_hz=4000.0, beams=(0, 1), modulation_arm=0, fields=[FIELD48, FIELD48],
-            magnifications=[0.35 / 0.018] * 2, aperture_diameters_m=[0.35, 0.35], obscuration_ratios=[0.0, 0.0],
-            magnitude_k=-1.39, baseline_m=56.0, uniform_disk_diameter_mas=0.0, frame_rate_hz=800.0,
-            frames_per_scan=512, scan_opd_peak_to_valley_m=225e-6, band_min_m=2.0e-6, band_max_m=2.4e-6,
-            n_channels=96, n_coupling_wavelengths=5, fiber_focal_length_m=0.0468, fiber_mode_field_radius_m=4.1e-6,
-            photometric_fraction=0.3, coupler_split=0.5, throughput=0.05, quantum_efficiency=0.6, read_noise_e=0.0,
-            gain_e_per_adu=4.0, seed=1, photon_noise=False, n_scans=1, start_index=0)
+# the set-up of tests/unit/test_vinci.py (same siderostat pair, 48-point flat top), noise-free, one scan
+from test_vinci import BASE as _VINCI_BASE  # noqa: E402
+from test_vinci import FIELD as FIELD48  # noqa: E402
+
+BASE = dict(_VINCI_BASE, read_noise_e=0.0, photon_noise=False, n_scans=1, start_index=0)
 N_SIM = 5 * 512
 
 

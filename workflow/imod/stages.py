@@ -126,23 +126,31 @@ def add_phase_screen_zernikes(ds: xr.Dataset, *, atmosphere: dict, aperture_diam
     return ds
 
 
-def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: float,
-                      telescopes: list[dict]) -> xr.Dataset:
-    """Fringe-tracking loop (FINITO + OPDC + delay lines) or open loop, per the case."""
+def fringe_sensor(fs: dict, *, magnitude_h: float, telescopes: list[dict], noise: bool = True):
+    """FINITO-like :class:`imod.control.fringe_sensor.FringeSensor` from the ``control.fringe_sensor`` slice.
+
+    Photons per sample on a baseline: the two beams' H-band fluxes through the smaller aperture (the larger
+    obscuration) of the array; ``noise=False``: noise-free sensor (infinite photons).
+    """
     from imod.control.fringe_sensor import FringeSensor
-    from imod.control.loop import simulate_fringe_tracking
     from imod.photometry import photon_rate
 
-    fs = control["fringe_sensor"]
-    # photons per FSU sample on a baseline: the two beams' fluxes (smaller aperture limits)
     d = min(t["aperture_diameter_m"] for t in telescopes)
     obs = max(t["central_obscuration_ratio"] for t in telescopes)
     rate = 2.0 * photon_rate(magnitude_h, "H", diameter_m=d, bandwidth_m=fs["bandwidth_m"],
                              throughput=fs["throughput"], obscuration_ratio=obs)
-    sensor = FringeSensor(wavelength_m=fs["wavelength_m"], bandwidth_m=fs["bandwidth_m"],
-                          sample_rate_hz=fs["sample_rate_hz"], latency_samples=fs["latency_samples"],
-                          photons_per_sample=rate / fs["sample_rate_hz"], visibility=fs["visibility"],
-                          read_noise_e=fs["read_noise_e"])
+    return FringeSensor(wavelength_m=fs["wavelength_m"], bandwidth_m=fs["bandwidth_m"],
+                        sample_rate_hz=fs["sample_rate_hz"], latency_samples=fs["latency_samples"],
+                        photons_per_sample=rate / fs["sample_rate_hz"] if noise else np.inf,
+                        visibility=fs["visibility"], read_noise_e=fs["read_noise_e"])
+
+
+def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: float,
+                      telescopes: list[dict]) -> xr.Dataset:
+    """Fringe-tracking loop (FINITO + OPDC + delay lines) or open loop, per the case."""
+    from imod.control.loop import simulate_fringe_tracking
+
+    sensor = fringe_sensor(control["fringe_sensor"], magnitude_h=magnitude_h, telescopes=telescopes)
     rng = np.random.default_rng(control["seed"])
     dl = control["delay_line"]
     ctl = control["controller"]
@@ -153,7 +161,7 @@ def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: f
         proportional_gain=ctl["proportional_gain"], piezo_frequency_hz=dl["piezo_frequency_hz"],
         piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"],
         acquisition=control["acquisition"], rng=rng)
-    ds.attrs["fsu_photons_per_sample"] = rate / fs["sample_rate_hz"]
+    ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
     return ds
 
 

@@ -168,11 +168,8 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     ``beam_state`` (arm, beam_state, time) closed-loop, ``beam_state_open_loop_rms``, image motion open/closed,
     tip/tilt commands and mirror rotations, pupil shift; attrs describe every loop.
     """
-    from imod.control.fringe_sensor import FringeSensor
     from imod.control.loop import simulate_fringe_tracking
     from imod.integrated.wiring import block_model
-    from imod.photometry import photon_rate
-
     arms = build_arms(telescopes=telescopes, telescope_names=telescope_names, stations=stations, plants=plants,
                       loms=loms, transforms=transforms, control=control, source=source, atmosphere=atmosphere)
     n_ho = disturbances.sizes.get("noll", 0)
@@ -225,16 +222,10 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     loops = simulate_arm_loops(arms, z, np.random.default_rng(control["seed"] + 1))
     z_cl = z
     # fringe tracking across arms on the total piston (incl. structure and tip/tilt cross-coupling)
-    fs = control["fringe_sensor"]
-    d = min(t["aperture_diameter_m"] for t in telescopes)
-    obs = max(t["central_obscuration_ratio"] for t in telescopes)
-    ph = 2.0 * photon_rate(source["magnitude_h"], "H", diameter_m=d, bandwidth_m=fs["bandwidth_m"],
-                           throughput=fs["throughput"], obscuration_ratio=obs)
-    sensor = FringeSensor(wavelength_m=fs["wavelength_m"], bandwidth_m=fs["bandwidth_m"],
-                          sample_rate_hz=fs["sample_rate_hz"], latency_samples=fs["latency_samples"],
-                          photons_per_sample=ph / fs["sample_rate_hz"] if fringe_sensor_noise else np.inf,
-                          visibility=fs["visibility"],
-                          read_noise_e=fs["read_noise_e"])
+    from imod.stages import fringe_sensor
+
+    sensor = fringe_sensor(control["fringe_sensor"], magnitude_h=source["magnitude_h"], telescopes=telescopes,
+                           noise=fringe_sensor_noise)
     dl, ctl = control["delay_line"], control["controller"]
     ds = simulate_fringe_tracking(
         z_cl[:, iz1], sample_rate_hz=rate, fringe_tracking=control["fringe_tracking"],
@@ -242,7 +233,7 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
         proportional_gain=ctl["proportional_gain"], piezo_frequency_hz=dl["piezo_frequency_hz"],
         piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"],
         acquisition=control["acquisition"], rng=rng)
-    ds.attrs["fsu_photons_per_sample"] = ph / fs["sample_rate_hz"]
+    ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
     ds.attrs["model"] = "integrated"
     ds = ds.assign_coords(beam_state=("beam_state", np.array(labels, dtype=object)),
                           axis2=("axis2", np.array(["x", "y"], dtype=object)))
