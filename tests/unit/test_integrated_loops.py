@@ -135,3 +135,30 @@ def test_filter_method_equals_time_stepping(latency):
     for key in ("residual", "correction", "command", "measurement"):
         scale = np.abs(a[key]).max()
         assert np.abs(a[key] - b[key]).max() < 1e-9 * scale, key
+
+
+def test_scan_modulation_is_fed_forward_and_leaves_the_fringe_tracking_residual_unchanged():
+    """A DL-commanded sawtooth scan: path_opd gains the DL response to the command (which tracks the ramp within
+    the piezo lag), the residual relative to the set-point and the sensor data are unchanged."""
+    from imod.control.loop import add_scan_modulation
+
+    rng = np.random.default_rng(2)
+    piston = np.zeros((3, 8000))
+    piston[0] = np.cumsum(rng.standard_normal(8000)) * 2e-10
+    sensor = FringeSensor(wavelength_m=1.65e-6, bandwidth_m=0.3e-6, sample_rate_hz=1000.0, latency_samples=1,
+                          photons_per_sample=np.inf, visibility=1.0, read_noise_e=0.0)
+    ds = simulate_fringe_tracking(piston, sample_rate_hz=4000.0, fringe_tracking=True, sensor=sensor,
+                                  rng=np.random.default_rng(0), reference_arm=1)
+    mod = add_scan_modulation(ds, arm=2, peak_to_valley_m=100e-6, period_s=0.5)
+    np.testing.assert_array_equal(mod["residual_opd"].values, ds["residual_opd"].values)
+    np.testing.assert_array_equal(mod["path_opd"].values[:2], ds["path_opd"].values[:2])
+    extra = mod["path_opd"].values[2] - ds["path_opd"].values[2]
+    np.testing.assert_allclose(extra, mod["scan_modulation_opd"].values[2], rtol=0, atol=1e-18)
+    cmd = mod["scan_modulation_command"].values[2]
+    assert np.ptp(cmd) == pytest.approx(100e-6, rel=1e-3)
+    # on the ramps (away from the fly-backs) the DL follows the command to the velocity lag of the piezo stage
+    t = np.arange(8000) / 4000.0
+    ramp = (np.mod(t / 0.5, 1.0) > 0.2) & (np.mod(t / 0.5, 1.0) < 0.95) & (t > 0.5)
+    assert np.max(np.abs(extra[ramp] - cmd[ramp])) < 0.02 * 100e-6
+    with pytest.raises(ValueError, match="arm = 3"):
+        add_scan_modulation(ds, arm=3, peak_to_valley_m=1e-6, period_s=1.0)

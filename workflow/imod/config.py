@@ -175,6 +175,10 @@ def semantic_checks(cfg: dict, *, prefix: str, root: str | os.PathLike = ".") ->
     mod = cfg["vinci"]["modulation_arm"]
     if mod >= len(arms):
         problems.append(f"config key '{prefix}vinci.modulation_arm' = {mod}: must be < number of arms")
+    sm = cfg["control"].get("scan_modulation") or {}
+    if sm.get("arm", 0) >= len(arms):
+        problems.append(f"config key '{prefix}control.scan_modulation.arm' = {sm['arm']}: must be < number of arms "
+                        f"({len(arms)})")
     for key in ("beam1_arm", "beam2_arm"):
         if cfg["vinci"][key] >= len(arms):
             problems.append(f"config key '{prefix}vinci.{key}' = {cfg['vinci'][key]}: must be < number of arms")

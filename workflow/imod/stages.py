@@ -145,6 +145,19 @@ def fringe_sensor(fs: dict, *, magnitude_h: float, telescopes: list[dict], noise
                         visibility=fs["visibility"], read_noise_e=fs["read_noise_e"])
 
 
+def with_scan_modulation(ds: xr.Dataset, control: dict) -> xr.Dataset:
+    """Apply ``control.scan_modulation`` (when its peak-to-valley is > 0) to a fringe-tracking result."""
+    mod = control.get("scan_modulation") or {}
+    if not mod.get("peak_to_valley_m"):
+        return ds
+    from imod.control.loop import add_scan_modulation
+
+    dl = control["delay_line"]
+    return add_scan_modulation(ds, arm=mod.get("arm", 0), peak_to_valley_m=mod["peak_to_valley_m"],
+                               period_s=mod.get("period_s", 1.0), piezo_frequency_hz=dl["piezo_frequency_hz"],
+                               piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"])
+
+
 def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: float,
                       telescopes: list[dict]) -> xr.Dataset:
     """Fringe-tracking loop (FINITO + OPDC + delay lines) or open loop, per the case."""
@@ -162,7 +175,7 @@ def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: f
         piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"],
         acquisition=control["acquisition"], rng=rng)
     ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
-    return ds
+    return with_scan_modulation(ds, control)
 
 
 def integrated_stage(disturbances: xr.Dataset, *, lom_paths: list[str], plant_paths: list[str], control: dict,

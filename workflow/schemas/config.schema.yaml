@@ -312,6 +312,18 @@ properties:
                             description: "command latency [sensor periods]"}
           gain: {type: number, minimum: 0, maximum: 2, default: 0.0,
                  description: "integrator gain per sample; 0 by default (no lateral pupil control at the VLTI)"}
+      scan_modulation:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "optional OPD scan modulation (sawtooth) commanded on one arm's delay line, fed forward and
+                      used as the OPD controller's set-point (off with peak_to_valley_m = 0)"
+        properties:
+          arm: {type: integer, minimum: 0, maximum: 7, default: 0, description: "arm whose delay line scans"}
+          peak_to_valley_m: {type: number, minimum: 0, maximum: 0.01, default: 0.0,
+                             description: "sawtooth OPD peak-to-valley [m]; 0 = no modulation"}
+          period_s: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 1.0,
+                     description: "sawtooth period [s]"}
       acquisition: {type: boolean, default: true,
                     description: "pre-position the DLs on the white-light fringe before closing the loop"}
       seed: {type: integer, minimum: 0, default: 2, description: "seed of the fringe-sensor noise"}

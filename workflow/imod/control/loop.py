@@ -342,3 +342,55 @@ def simulate_fringe_tracking(
         "frame": "geometric delay removed (tracked by the DL model trajectory); VINCI scan not included",
     }
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+
+
+def add_scan_modulation(ds: xr.Dataset, *, arm: int, peak_to_valley_m: float, period_s: float,
+                        piezo_frequency_hz: float = 300.0, piezo_damping: float = 0.7,
+                        carriage_bandwidth_hz: float = 2.0) -> xr.Dataset:
+    """Add an OPD scan-modulation command (sawtooth) on one arm's delay line to a fringe-tracking result.
+
+    The command s(t) is fed forward to the delay line and, as the OPD controller's set-point, to the loop: the
+    controller knows the commanded modulation and its DL response m = G_DL(s), so the sensed error relative to
+    the set-point is unchanged and, the loop being linear in its error (wrapping acts on that error), the result
+    is the exact superposition ``delay_line_opd[arm] += m``, ``path_opd[arm] += m``; ``residual_opd`` (relative to
+    the set-point) is unchanged. Adds ``scan_modulation_command`` and ``scan_modulation_opd`` (arm, time) [m].
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        :func:`simulate_fringe_tracking` output (``time``, ``arm``; ``attrs["simulation_rate_hz"]``).
+    arm : int
+        Arm whose delay line scans.
+    peak_to_valley_m, period_s : float
+        Sawtooth OPD amplitude [m] and period [s] (linear ramp from -pv/2 to +pv/2, then fly-back).
+    piezo_frequency_hz, piezo_damping, carriage_bandwidth_hz : float
+        The DL model (:func:`imod.control.delay_line.delay_line_model`).
+    """
+    from scipy.signal import lfilter, ss2tf
+
+    n_arm = ds.sizes["arm"]
+    if not 0 <= int(arm) < n_arm:
+        raise ValueError(f"scan modulation arm = {arm}: expected 0 <= arm < {n_arm}")
+    if peak_to_valley_m < 0 or period_s <= 0:
+        raise ValueError(f"scan modulation: peak_to_valley_m = {peak_to_valley_m} must be >= 0 and period_s = "
+                         f"{period_s} > 0")
+    fs = float(ds.attrs["simulation_rate_hz"])
+    t = np.arange(ds.sizes["time"]) / fs
+    s = peak_to_valley_m * (np.mod(t / period_s, 1.0) - 0.5)
+    dl = delay_line_model(sample_rate_hz=fs, piezo_frequency_hz=piezo_frequency_hz, piezo_damping=piezo_damping,
+                          carriage_bandwidth_hz=carriage_bandwidth_hz)
+    num, den = ss2tf(np.asarray(dl.A), np.asarray(dl.B), np.asarray(dl.C)[:1], np.asarray(dl.D)[:1])
+    m = lfilter(num[0], den, s)
+    cmd = np.zeros((n_arm, t.size))
+    mod = np.zeros((n_arm, t.size))
+    cmd[arm], mod[arm] = s, m
+    out = ds.copy()
+    out["delay_line_opd"] = out["delay_line_opd"] + mod
+    out["path_opd"] = out["path_opd"] + mod
+    for key in ("delay_line_opd", "path_opd"):
+        out[key].attrs = dict(ds[key].attrs)
+    out["scan_modulation_command"] = var(cmd, ("arm", "time"), "m", "OPD scan-modulation command (sawtooth)")
+    out["scan_modulation_opd"] = var(mod, ("arm", "time"), "m", "DL response to the scan-modulation command")
+    out.attrs.update(scan_modulation_arm=int(arm), scan_modulation_peak_to_valley_m=float(peak_to_valley_m),
+                     scan_modulation_period_s=float(period_s))
+    return out

@@ -233,6 +233,9 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
         proportional_gain=ctl["proportional_gain"], piezo_frequency_hz=dl["piezo_frequency_hz"],
         piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"],
         acquisition=control["acquisition"], rng=rng)
+    from imod.stages import with_scan_modulation
+
+    ds = with_scan_modulation(ds, control)
     ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
     ds.attrs["model"] = "integrated"
     ds = ds.assign_coords(beam_state=("beam_state", np.array(labels, dtype=object)),
