@@ -149,6 +149,16 @@ def _kappa0(outer_scale_m) -> float:
     return 1.0 / L0
 
 
+def _as_float(value) -> float:
+    """float(value), or NaN for strings and non-numbers (the caller's range check then names the argument)."""
+    if isinstance(value, str | bytes):
+        return float("nan")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 def _integer(name: str, value, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
@@ -539,23 +549,13 @@ def zernike_series(*, diameter_m: float, obscuration_ratio: float = 0.0, r0_m: f
         Shape (len(noll), n_samples): Zernike coefficients [m of OPD] (rms over the unit disc).
     """
     D = _positive("diameter_m", diameter_m)
-    try:
-        if isinstance(obscuration_ratio, str | bytes):
-            raise TypeError
-        eps = float(obscuration_ratio)
-    except (TypeError, ValueError):
-        eps = np.nan
+    eps = _as_float(obscuration_ratio)
     if not 0.0 <= eps < 1.0:
         raise ValueError(f"obscuration_ratio must be in [0, 1), got {obscuration_ratio!r}")
     r0 = _positive("r0_m", r0_m)
     lam = _positive("r0_wavelength_m", r0_wavelength_m)
     V = _positive("wind_speed_m_s", wind_speed_m_s)
-    try:
-        if isinstance(wind_azimuth_deg, str | bytes):
-            raise TypeError
-        az = float(wind_azimuth_deg)
-    except (TypeError, ValueError):
-        az = np.nan
+    az = _as_float(wind_azimuth_deg)
     if not np.isfinite(az):
         raise ValueError(f"wind_azimuth_deg must be a finite angle [deg], got {wind_azimuth_deg!r}")
     kappa0 = _kappa0(outer_scale_m)

@@ -70,6 +70,9 @@ class ArmModel:
         Lateral pupil loop.
     tilt_to_image : ndarray, shape (2, 2)
         d(dX, dY) / d(on-sky tilt x, y) [m/rad] (effective focal length and axes from the LOM).
+    tiptilt_info : dict
+        Tip/tilt sensor figures recorded in ``closed_loop.nc``: photons per sample, noise [rad on sky], sensed
+        metres per radian on sky, actuated mirror.
     """
 
     telescope: str
@@ -86,6 +89,7 @@ class ArmModel:
     image_rows: tuple[int, int] | None = None
     lateral: LoopSpec | None = None
     tilt_to_image: np.ndarray | None = None
+    tiptilt_info: dict = field(default_factory=dict)
 
 
 def state_labels(n_zernike: int = 37, outputs: tuple[str, ...] = ("nasmyth_focus", "coude_focus")) -> list[str]:

@@ -120,7 +120,7 @@ def build_arms(*, telescopes: list[dict], telescope_names: list[str], stations: 
             if t is None:
                 raise ValueError(f"telescope {name!r}: no structure-to-LOM frame transform given")
             arm.to_lom = _cached(cache, (name, "to_lom"), lambda t=t: np.asarray(t, float))
-        if tel.get("fast_tiptilt") and name in loms and tt_cfg.get("gain", 0.35) >= 0:
+        if tel.get("fast_tiptilt") and name in loms:     # gain 0 keeps the loop, open (its output is zero)
             mirror = TIPTILT_MIRROR.get(tel["kind"])
             if mirror is None or f"{mirror}_rx" not in arm.perturbation_labels:
                 raise ValueError(f"telescopes.{name}.fast_tiptilt: no tip/tilt mirror for kind {tel['kind']!r} "
