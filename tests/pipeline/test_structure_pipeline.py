@@ -130,3 +130,22 @@ def test_integrated_ut_pair_coupling_with_and_without_tiptilt(ut):
     assert np.all(on.mean(axis=0) < 0.3)                      # K band, D/r0 = 7.3, no AO: far below 0.8145
     html = (ut.parents[2] / "cases/ut_pair/integrated_report.html").read_text()
     assert html.count("data:image/png;base64,") >= 5
+
+
+def test_tiptilt_gain_reruns_only_the_integrated_case_it_changes(ut):
+    """Caching of the integrated stages: the base tip/tilt gain changes the ut_pair closed loop and what follows;
+    ut_pair_tiptilt_off (gain overridden to 0), the disturbances and every telescope artefact stay."""
+    import yaml
+
+    sys.path.insert(0, str(ROOT / "tests" / "pipeline"))
+    from test_pipeline import planned_rules
+
+    wd = ut.parents[2].parent
+    cfg = yaml.safe_load((wd / "config/config.yaml").read_text())
+    cfg["control"]["tiptilt"]["gain"] = 0.3
+    (wd / "config/changed.yaml").write_text(yaml.safe_dump(cfg, sort_keys=True))
+    cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(wd),
+           "--configfile", str(wd / "config/changed.yaml"), "-n", TARGET, *INTEGRATED]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=wd)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert planned_rules(proc) == {"closed_loop": 1, "vinci": 1, "integrated_report": 1}
