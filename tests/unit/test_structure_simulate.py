@@ -180,8 +180,10 @@ def test_bad_inputs_name_the_argument():
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_discarded_preroll_equals_the_tail_of_the_full_run(monkeypatch, threads):
-    """discard = k (panels before k get states only) returns exactly samples k.. of the full run, for k at, before
-    and inside panel boundaries and with the output stage on one or two threads."""
+    """discard = k (panels before k get states only) returns samples k.. of the full run, for k at, before and
+    inside panel boundaries and with the output stage on one or two threads. The state after the discarded panels
+    comes from a coarser summation (``_state_at``), so the tail equals the full run to rounding (1e-13), not bitwise;
+    both match dlsim to 1e-9."""
     rng = np.random.default_rng(21)
     Ad, Bd, C, D = _dense_with_fast_pole(rng)
     u = rng.normal(size=(2, 3, 5003))
@@ -195,6 +197,37 @@ def test_discarded_preroll_equals_the_tail_of_the_full_run(monkeypatch, threads)
     for k in (0, 1, 255, 256, 257, 4000, 5003):
         tail = sim.simulate(u, discard=k)
         assert tail.shape == (2, C.shape[0], 5003 - k)
-        np.testing.assert_array_equal(tail, full[..., k:])
+        if k < 5003:
+            assert _rel(tail, full[..., k:]) < 1e-13
+            assert max(_rel(tail[b], ref[b][:, k:]) for b in range(2)) < 1e-9
     with pytest.raises(ValueError, match="discard = 5004"):
         sim.simulate(u, discard=5004)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_state_major_layout_equals_time_major(monkeypatch, threads):
+    """layout="state" is C-contiguous (batch, p, N) with the same values as the time-major view, bitwise (same
+    GEMMs, only the copy differs), identically-zero outputs zero, for several discards and panel sizes."""
+    rng = np.random.default_rng(5)
+    Ad, Bd, C, D = _dense_with_fast_pole(rng)
+    C, D = C.copy(), D.copy()
+    C[[0, 2]] = 0.0                          # two identically-zero outputs: the run/gap copy path
+    D[[0, 2]] = 0.0
+    u = rng.normal(size=(3, Bd.shape[1], 3001))
+    monkeypatch.setattr(simmod, "PANEL_ROWS", 64)
+    monkeypatch.setattr(simmod, "PANEL_MIN_CHUNKS", 1)
+    monkeypatch.setattr(simmod, "OUTPUT_THREADS", threads)
+    sim = ModalSimulator(Ad, Bd, C, D)
+    assert sim.rows.size == C.shape[0] - 2
+    for k in (0, 7, 256, 2999):
+        yt = sim.simulate(u, discard=k)
+        ys = sim.simulate(u, discard=k, layout="state")
+        assert ys.flags.c_contiguous and ys.shape == (3, C.shape[0], 3001 - k)
+        np.testing.assert_array_equal(ys, yt)
+        assert not ys[:, [0, 2]].any()
+    y1 = sim.simulate(u[0], layout="state")
+    assert y1.flags.c_contiguous and y1.shape == (C.shape[0], 3001)
+    np.testing.assert_array_equal(y1, sim.simulate(u[0]))
+    with pytest.raises(ValueError, match="layout = 'columns'"):
+        sim.simulate(u, layout="columns")
+

@@ -47,6 +47,7 @@ DEFAULT_CHUNK = 8       # samples; chosen by measurement (tests/benchmarks/bench
 QMAX_FIR = 8            # fast modes whose chunk multiplier falls below 2^-56 within this many chunks: FIR taps
 PANEL_ROWS = 384        # chunk rows (all batch members) per panel: work arrays near the L2 size (measured)
 PANEL_MIN_CHUNKS = 128  # but at least this many chunks per panel (batches: fewer, larger panels; measured)
+PREROLL_CHUNK = 64      # samples per coarse chunk when only the state after a discarded preroll is needed
 RANGE_DECADES = 200.0   # largest |mu|^-P in the rescaled panel scan, decades (float64 overflows at ~308)
 
 
@@ -288,6 +289,9 @@ class ModalSimulator:
         for k in range(L):
             Mgpow[k + 1] = Mg1 @ Mgpow[k]
         self.mu, self.Mg = mupow[L], Mgpow[L]                                  # chunk-boundary A^L
+        self._mu1 = mu1                                                        # per-sample multipliers
+        self._B2z = B2[0:2 * nz:2] + 1j * B2[1:2 * nz:2]                       # (nz, m) complex-mode inputs
+        self._pre_cache: dict[int, np.ndarray] = {}
 
         def apply_pow(k, X):
             """A^k X for X (n2, q) in simulator coordinates."""
@@ -331,7 +335,6 @@ class ModalSimulator:
         # per simulated sample: the two GEMMs (E, then [S U] G) and the panel scan (3 complex ops per slow mode)
         self.flops_per_sample = 2 * (n2 + L * m) * p + 2 * m * n2 + 14 * self.nzs / L
         self._panel_cache: dict[int, tuple] = {}
-        self._w_cache: dict[tuple, np.ndarray] = {}
 
     def _panel_consts(self, P):
         """(mu^k for k = 0..P, mu^-(k+1) for k = 0..P-1) of the slow modes, cached per panel length P."""
@@ -345,7 +348,7 @@ class ModalSimulator:
             c = self._panel_cache[P] = (pw, inv)
         return c
 
-    def simulate(self, u: np.ndarray, *, discard: int = 0) -> np.ndarray:
+    def simulate(self, u: np.ndarray, *, discard: int = 0, layout: str = "time") -> np.ndarray:
         """Outputs for inputs u, zero initial state.
 
         Parameters
@@ -357,13 +360,19 @@ class ModalSimulator:
             Leading samples whose outputs are not wanted (a preroll that brings the state to its stationary
             response): their states are propagated but the output GEMMs of the panels that end before
             ``discard`` are skipped; the result starts at sample ``discard``.
+        layout : {"time", "state"}
+            Memory layout of the result. ``"time"``: a transposed view of a time-major C-contiguous array
+            (Fortran order for (p, N); the cheapest when the outputs are consumed sample by sample).
+            ``"state"``: C-contiguous (batch, p, N), each output's time series contiguous (the cheapest for
+            later per-output row operations; each panel is transposed once while it is in the cache).
 
         Returns
         -------
         y : (p, N) or (batch, p, N) array
-            Outputs, in the units of C x + D u. A transposed view of a time-major C-contiguous array
-            (Fortran order for (p, N)); use ``np.ascontiguousarray`` where row-contiguous outputs matter.
+            Outputs, in the units of C x + D u.
         """
+        if layout not in ("time", "state"):
+            raise ValueError(f"layout = {layout!r}: expected 'time' or 'state'")
         u = np.asarray(u, float)
         if u.ndim not in (2, 3):
             raise ValueError(f"u has shape {u.shape}, expected (m, N) or (batch, m, N) with m = {self.m}")
@@ -378,56 +387,87 @@ class ModalSimulator:
         discard = int(discard)
         P = max(1, min(max(PANEL_ROWS // nb, PANEL_MIN_CHUNKS), self.P_max, nc)) if N else 1   # chunks per panel
         first = (discard // (P * L)) * P * L                      # first sample whose panel's outputs are computed
-        Yall = np.empty((nb, nc * L - first, self.p_all))
+        state_major = layout == "state"
+        direct = self.rows.size == self.p_all
+        n_keep = N - discard
+        if state_major:     # the result itself; rows that are identically zero are zeroed once
+            Y = np.empty((nb, self.p_all, n_keep))
+            for a, b in self._gaps:
+                Y[:, a:b] = 0.0
+        else:               # time-major, starting at the first computed panel
+            Y = np.empty((nb, nc * L - first, self.p_all))
         if N == 0:
-            return Yall.transpose(0, 2, 1)[0] if u.ndim == 2 else Yall.transpose(0, 2, 1)
+            out = Y if state_major else Y.transpose(0, 2, 1)
+            return out[0] if u.ndim == 2 else out
         Sg = self._general_states(u3, nc) if self.ng else None
         Kw = n2 + L * m
         z = np.zeros((nb, nzs), complex)                          # slow-mode state at the panel start
         Q = self.nfir
         hist = np.zeros((nb, Q + P, nz - nzs), complex)           # fast-mode E history (FIR taps)
         fir = self.mu[nzs:][None, :] ** np.arange(Q)[:, None] if Q else None
-        direct = self.rows.size == self.p_all
         bufs = {}
-        Wall = self._w_cache.get((nb, nc, Kw))
-        if Wall is None:                  # chunk inputs/states of all panels; kept for repeated calls if < 64 MB
-            Wall = np.empty((nb, nc, Kw))
-            if Wall.nbytes < 64 * 2**20:
-                self._w_cache = {(nb, nc, Kw): Wall}
         local = threading.local()
+        c_start = 0
+        if first and nz:
+            # a discarded preroll: the complex-mode state at sample `first` in one pass over coarse chunks (its
+            # outputs are not wanted, so the fine chunk scan is not needed); fast modes enter the FIR history as
+            # the state itself (s_k = E_{k-1} with E_{k-1} := s_k reproduces the recursion)
+            zeta = self._state_at(u3, first)
+            z[:] = zeta[:, :nzs]
+            if Q:
+                hist[:, Q - 1] = zeta[:, nzs:]
+            c_start = first // L
 
         def outputs(W, t0, pc):
-            # outputs: GEMM into a cache-resident panel buffer, then one contiguous copy into y (full cache
-            # lines, no read-for-ownership of the output); skipped zero outputs are spread out in the cache
+            # the panel's outputs: one GEMM into a cache-resident panel buffer, then the copy into y
             ns = pc * L
             key = (nb, ns)
             if getattr(local, "key", None) != key:
                 local.key = key
                 local.Yp = np.empty((nb, ns, p))
-                local.Yg = None if direct else np.zeros((nb, ns, self.p_all))   # zero gaps stay zero
-            Yp, Yg = local.Yp, local.Yg
-            np.matmul(W, self.G, out=Yp.reshape(nb, pc, L * p))
+                local.Yg = None if direct or state_major else np.zeros((nb, ns, self.p_all))   # zero gaps stay 0
+                local.Yt = np.empty((nb, p, ns)) if state_major else None
+            Yp = local.Yp
+            np.matmul(W[:, :pc].reshape(nb * pc, Kw), self.G, out=Yp.reshape(nb * pc, L * p))
+            if state_major:
+                # transpose in the cache (contiguous destination), then contiguous row segments into y
+                np.copyto(local.Yt, Yp.transpose(0, 2, 1))
+                a0, a1 = max(t0, discard), min(t0 + ns, N)
+                src = local.Yt[:, :, a0 - t0:a1 - t0]
+                if direct:
+                    np.copyto(Y[:, :, a0 - discard:a1 - discard], src)
+                else:
+                    for a, b, ya in self._runs:
+                        np.copyto(Y[:, a:b, a0 - discard:a1 - discard], src[:, ya:ya + b - a])
+                return
             if not direct:
-                self._spread(Yp, Yg)
-            np.copyto(Yall[:, t0 - first:t0 - first + ns], Yp if direct else Yg)
+                self._spread(Yp, local.Yg)
+            np.copyto(Y[:, t0 - first:t0 - first + ns], Yp if direct else local.Yg)
 
         # the panel outputs are independent once the panel's states are known: they run on a worker thread
-        # while the main thread computes the next panel's states (numpy releases the GIL in matmul/copy)
+        # while the main thread computes the next panel's states (numpy releases the GIL in matmul/copy).
+        # Panel work arrays come from a small ring (cache-resident, no allocation per call); a buffer is reused
+        # once the outputs that read it are done.
         n_panels = -(-nc // P)
         pool = None
         if OUTPUT_THREADS > 1 and n_panels > 1:
             from concurrent.futures import ThreadPoolExecutor
 
             pool = ThreadPoolExecutor(OUTPUT_THREADS - 1)
-        futures = []
-        for c0 in range(0, nc, P):
+        ring = [np.empty((nb, P, Kw)) for _ in range(1 if pool is None else 3)]
+        busy: list = [None] * len(ring)
+        for ip, c0 in enumerate(range(c_start, nc, P)):
             pc = min(P, nc - c0)
             if pc not in bufs:
                 E = np.empty((nb, pc, n2))
                 T = np.empty((nb, pc + 1, nzs), complex)
                 bufs[pc] = (E, T, E[..., :2 * nz].view(complex), *self._panel_consts(pc))
             E, T, Ez, pw, inv = bufs[pc]
-            W = Wall[:, c0:c0 + pc]                               # kept per panel: outputs may run later
+            slot = ip % len(ring)
+            if busy[slot] is not None:
+                busy[slot].result()
+                busy[slot] = None
+            W = ring[slot][:, :pc]
             Uv, Sz = W[..., n2:], W[..., :2 * nz].view(complex)
             # the panel's chunk inputs, input-major: column q*L + l = input q at sample l of the chunk
             t0, t1 = c0 * L, min((c0 + pc) * L, N)
@@ -439,7 +479,10 @@ class ModalSimulator:
                 Ul = np.reshape(Uv[:, nfull], (nb, m, L), copy=False)
                 Ul[...] = 0.0
                 Ul[:, :, :rest] = u3[:, :, t1 - rest:t1]
-            np.matmul(Uv, self.Rt, out=E)                         # forced state at each chunk end
+            if pc == P:                                           # one GEMM over all batch members
+                np.matmul(ring[slot][..., n2:].reshape(nb * P, m * L), self.Rt, out=E.reshape(nb * P, n2))
+            else:
+                np.matmul(Uv, self.Rt, out=E)                     # forced state at each chunk end
             if nzs:
                 # s_k = mu^k (z + sum_{l<k} mu^-(l+1) E_l): one rescaled cumulative sum per panel
                 T[:, 0] = z
@@ -460,15 +503,39 @@ class ModalSimulator:
             if t0 + pc * L <= first:
                 continue                                          # a discarded panel: states only
             if pool is None:
-                outputs(W, t0, pc)
+                outputs(ring[slot], t0, pc)
             else:
-                futures.append(pool.submit(outputs, W, t0, pc))
+                busy[slot] = pool.submit(outputs, ring[slot], t0, pc)
         if pool is not None:
-            for f in futures:
-                f.result()
+            for f in busy:
+                if f is not None:
+                    f.result()
             pool.shutdown()
-        y = Yall[:, discard - first:N - first].transpose(0, 2, 1)
+        if state_major:
+            return Y[0] if u.ndim == 2 else Y
+        y = Y[:, discard - first:N - first].transpose(0, 2, 1)
         return y[0] if u.ndim == 2 else y
+
+    def _state_at(self, u3: np.ndarray, K: int) -> np.ndarray:
+        """Complex-mode states ζ at sample K (zero state at 0) for inputs u3 (batch, m, >= K): (batch, nz).
+
+        Coarse chunks of ``Lb`` = ``PREROLL_CHUNK`` samples (or L if K is not a multiple of it): one GEMM gives
+        each chunk's forced state e_j, then ζ_K = Σ_j μ^(Lb (J-1-j)) e_j (weights below 1, no overflow; terms
+        that underflow are below 2^-1074 of the largest).
+        """
+        nb, m, _ = u3.shape
+        nz = self.nz
+        Lb = PREROLL_CHUNK if K % PREROLL_CHUNK == 0 else self.L
+        J = K // Lb
+        Rb = self._pre_cache.get(Lb)
+        if Rb is None:
+            pw = self._mu1[None, :] ** np.arange(Lb - 1, -1, -1)[:, None]          # (Lb, nz): A^(Lb-1-l)
+            R = (self._B2z.T[:, None, :] * pw[None]).reshape(m * Lb, nz)           # row q Lb + l
+            Rb = self._pre_cache[Lb] = np.ascontiguousarray(np.stack([R.real, R.imag], -1).reshape(m * Lb, 2 * nz))
+        U = u3[:, :, :K].reshape(nb, m, J, Lb).transpose(0, 2, 1, 3).reshape(nb * J, m * Lb)
+        E = (U @ Rb).view(complex).reshape(nb, J, nz)
+        w = (self._mu1**Lb)[None, :] ** np.arange(J - 1, -1, -1)[:, None]         # (J, nz)
+        return np.einsum("bjz,jz->bz", E, w)
 
     def _spread(self, Yp, Yg):
         """Yg[..., rows] = Yp: the computed outputs into the panel buffer (its other outputs are zero).
