@@ -103,4 +103,4 @@ outputs:
   nasmyth_focus: {after: M3, distance_m: 6.69765333}     # [D] q - 9.99668 m, q = m p = 16.69433 m after M2
   coude_focus: {after: M9, distance_m: 1.5333333333, transmitted: true}   # tip/tilt sensing below M9
 exit_pupil: {distance_m: 1.0, adjust: VCM}              # [A] lab pupil 1 m after the last compressor mirror
-perturbed: [M1, M2, M3, M4, M5, M6, M7, M8]
+perturbed: [M1, M2, M3, M4, M5, M6, M7, M8, M10]   # M10: the lateral-pupil actuator (issue 6)

@@ -112,6 +112,9 @@ def test_blocks_are_proper_rotations_plus_lever_coupling(tel):
         assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
     for m in tel.train.perturbed:
         r = slice(tel.perts.index(f"{m}_tx"), tel.perts.index(f"{m}_tx") + 6)
+        if f"{m}_tx" not in labels:          # a perturbed mirror the structure does not carry (UT M10, Coude room)
+            np.testing.assert_array_equal(tel.T[r], 0.0)
+            continue
         c = slice(labels.index(f"{m}_tx"), labels.index(f"{m}_tx") + 6)
         B = tel.T[r, c]
         Qt = B[3:, 3:]

@@ -4,6 +4,8 @@ acts through the LOM columns of its mirror (cross-coupling kept), the sensor-noi
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -39,7 +41,12 @@ def _plant(n_modes=4, rate=FS):
                       coords={"input": inputs, "output": outs}, attrs={"dt_s": 1.0 / rate})
 
 
-def _lom():
+M10 = [f"M10_{d}" for d in ("tx", "ty", "tz", "rx", "ry", "rz")]
+
+
+def _lom(m10=False):
+    """Random LOM over M1..M8 (48 columns); with ``m10`` also M10's 6 columns, whose rx, ry shift the pupil
+    (UT-like 1.67-1.69 m/rad) and couple into piston and coma but not into the Coude image."""
     rng = np.random.default_rng(1)
     labels = state_labels()
     s = rng.standard_normal((len(labels), 48)) * 0.1
@@ -50,16 +57,24 @@ def _lom():
     s[np.ix_(img, m1)] = [[-700.0, 20.0], [10.0, 750.0]]          # image motion per M1 rotation [m/rad]
     m2 = [MIRRORS.index("M2_rx"), MIRRORS.index("M2_ry")]
     s[np.ix_(img, m2)] = [[100.0, 5.0], [-3.0, 104.0]]
+    cols = MIRRORS
+    if m10:
+        s10 = np.zeros((len(labels), 6))
+        s10[[labels.index("dv"), labels.index("dw")], 4] = [1.69, 0.02]            # ry
+        s10[[labels.index("dv"), labels.index("dw")], 3] = [-0.01, -1.67]          # rx
+        s10[labels.index("Z1"), 3:5] = [0.3, -0.2]
+        s10[labels.index("Z7"), 3:5] = [0.05, 0.04]
+        s, cols = np.hstack([s, s10]), MIRRORS + M10
     return xr.Dataset({"sensitivity": (("beam_state", "perturbation"), s)},
-                      coords={"beam_state": labels, "perturbation": MIRRORS})
+                      coords={"beam_state": labels, "perturbation": cols})
 
 
-def _control(**tt):
+def _control(lateral_gain=0.0, **tt):
     return {"simulation_rate_hz": FS, "fringe_tracking": True, "reference_arm": 1, "acquisition": True, "seed": 3,
             "tiptilt": {"sensor_rate_hz": 1000.0, "latency_samples": 1, "gain": 0.35, "actuator_frequency_hz": 200.0,
                         "actuator_damping": 0.7, "wavelength_m": 0.55e-6, "bandwidth_m": 0.09e-6,
                         "throughput": 0.1, "noise": False, **tt},
-            "lateral_pupil": {"sensor_rate_hz": 10.0, "gain": 0.0},
+            "lateral_pupil": {"sensor_rate_hz": 100.0, "gain": lateral_gain},
             "delay_line": {"piezo_frequency_hz": 300.0, "piezo_damping": 0.7, "carriage_bandwidth_hz": 2.0},
             "fringe_sensor": {"wavelength_m": 1.65e-6, "bandwidth_m": 0.3e-6, "sample_rate_hz": 1000.0,
                               "latency_samples": 1, "throughput": 0.02, "visibility": 0.8, "read_noise_e": 10.0},
@@ -86,11 +101,13 @@ def _dist(n=8000, seed=5, n_arm=2):
                       coords={"time": t, "load_case": ["M1", "M3_tower", "tube", "top_unit"]})
 
 
-def _run(dist, control, plant=None, transform=None, n_arm=2):
+def _run(dist, control, plant=None, transform=None, n_arm=2, m10=False):
     plants = {"UT": plant if plant is not None else _plant()}
     t = np.eye(48) if transform is None else transform
+    if m10 and transform is None:
+        t = np.vstack([t, np.zeros((6, 48))])        # M10 (Coude room) is not moved by the telescope structure
     return integrated_closed_loop_stage(
-        dist, plants=plants, loms={"UT": _lom()}, control=control, source=SOURCE, atmosphere=ATM,
+        dist, plants=plants, loms={"UT": _lom(m10)}, control=control, source=SOURCE, atmosphere=ATM,
         telescopes=[TEL] * n_arm, telescope_names=["UT"] * n_arm, stations=[f"U{i + 1}" for i in range(n_arm)],
         transforms={"UT": t})
 
@@ -137,6 +154,46 @@ def test_tiptilt_loop_corrects_image_and_couples_through_the_lom():
                                pred[:, [i for i in range(len(lab)) if lab[i] != "Z1"]], rtol=1e-9, atol=1e-18)
     np.testing.assert_allclose(dz[:, img], on["image_closed_loop"].values - on["image_open_loop"].values,
                                rtol=1e-9, atol=1e-18)
+
+
+def test_lateral_pupil_loop_acts_through_m10_columns_of_the_lom():
+    """With M10 in the LOM the pupil loop commands an M10 rotation: every beam-state row changes by S[:, M10] r;
+    the sensed pupil rows are those of the ideal pupil-shift actuator (same loop, same open-loop input) to
+    rounding; the loop reduces the slow pupil motion; the wiring shows the M10 actuator."""
+    on = _run(_dist(), _control(lateral_gain=0.3), m10=True)
+    off = _run(_dist(), _control(lateral_gain=0.0), m10=True)
+    ideal = _run(_dist(), _control(lateral_gain=0.3), m10=False)
+    lab = [str(s) for s in on["beam_state"].values]
+    pup = [lab.index("dv"), lab.index("dw")]
+    assert on.attrs["arm0_lateral_pupil_actuator"].startswith("M10")
+    assert ideal.attrs["arm0_lateral_pupil_actuator"].startswith("ideal")
+    assert "lateral_pupil_rotation" not in off
+    s10 = _lom(True)["sensitivity"].values[:, [48 + 3, 48 + 4]]
+    dz = on["beam_state_closed_loop"].values - off["beam_state_closed_loop"].values
+    pred = np.einsum("sk,akt->ast", s10, on["lateral_pupil_rotation"].values)
+    np.testing.assert_allclose(dz, pred, rtol=1e-9, atol=1e-18)
+    assert np.abs(dz[:, lab.index("Z1")]).max() > 1e-3 * np.abs(dz[:, pup]).max()     # cross-coupling kept
+    np.testing.assert_allclose(on["beam_state_closed_loop"].values[:, pup],
+                               ideal["beam_state_closed_loop"].values[:, pup], rtol=1e-10, atol=1e-20)
+    # slow pupil motion (below 5 Hz) is reduced
+    from scipy.signal import welch
+
+    f, p_off = welch(off["beam_state_closed_loop"].values[:, pup, 2000:], fs=FS, nperseg=2048)
+    _, p_on = welch(on["beam_state_closed_loop"].values[:, pup, 2000:], fs=FS, nperseg=2048)
+    low = (f > 0) & (f < 5.0)
+    assert np.all(p_on[..., low].sum(-1) < 0.3 * p_off[..., low].sum(-1))
+    wiring = json.loads(on.attrs["block_model"])
+    assert "arm0.lp_actuator" in json.dumps(wiring)
+
+
+def test_pupil_actuator_moving_the_tiptilt_image_is_refused():
+    lom = _lom(True)
+    s = lom["sensitivity"].values.copy()
+    s[state_labels().index("dX_coude_focus"), 48 + 3] = 0.5
+    lom = lom.assign(sensitivity=(("beam_state", "perturbation"), s))
+    with pytest.raises(ValueError, match="moves the tip/tilt sensor's quantity"):
+        build_arms(telescopes=[TEL], telescope_names=["UT"], stations=["U1"], plants={}, loms={"UT": lom},
+                   transforms=None, control=_control(lateral_gain=0.3), source=SOURCE, atmosphere=ATM)
 
 
 def test_arms_of_a_type_are_batched_exactly():

@@ -388,7 +388,7 @@ def test_siderostat_traced_field_couples_like_the_flat_top():
 
 def test_lom_labels_convergence_and_symmetry():
     ds = lom_dataset(str(UT), rays_across=24, zernike_terms=11, translation_step_m=1e-6, rotation_step_rad=1e-7)
-    assert ds.sizes["perturbation"] == 48
+    assert ds.sizes["perturbation"] == 54                      # M1..M8 and M10 (the lateral-pupil actuator)
     assert list(ds.perturbation.values[:6]) == ["M1_tx", "M1_ty", "M1_tz", "M1_rx", "M1_ry", "M1_rz"]
     assert list(ds.beam_state.values[:4]) == ["dv", "dw", "dR", "Z1"]
     assert "dX_coude_focus" in list(ds.beam_state.values)
@@ -412,3 +412,27 @@ def test_lom_rows_match_direct_trace(ut):
     ds = (A.beam_state(ut, ut.perturbed_surfaces({"M3": [0, 0, 0, a, 0, 0]}), ref, x, y, proj)
           - A.beam_state(ut, ut.surfaces, ref, x, y, proj))
     assert np.allclose(ds, r["sensitivity"][:, j] * a, rtol=1e-3, atol=1e-11)  # OPL rounding ~1e-13 m
+
+
+def test_lom_m10_is_a_pure_pupil_actuator():
+    """M10 (flat, at the Coude focus) tilted by theta deflects the beam by 2 theta at the focus of the collimator
+    M11: the 80 mm beam shifts by 2 theta f_M11, the lab pupil (beam compressor f_BC2 / f_BC1) by
+    2 f_M11 f_BC2 / f_BC1 per radian, times cos(aoi) for the rotation about the in-plane axis. The image at the
+    Coude focus (upstream) does not move, the wavefront tilt stays zero."""
+    import yaml
+
+    ds = lom_dataset(str(UT), rays_across=24, zernike_terms=11, translation_step_m=1e-6, rotation_step_rad=1e-7)
+    S = ds["sensitivity"]
+    el = {e["name"]: e for e in yaml.safe_load(open(UT))["elements"]}
+    common = {e["name"]: e for e in yaml.safe_load(open(ROOT / "data/optics/vlti_common.yaml"))["elements"]}
+    shift = 2 * el["M11"]["radius_m"] / 2 * (common["BC2"]["radius_m"] / common["BC1"]["radius_m"])   # m/rad
+    assert shift == pytest.approx(1.692, rel=1e-3)
+    cos_aoi = np.cos(np.radians(el["M10"]["aoi_deg"]))
+    dv_ry = float(S.sel(beam_state="dv", perturbation="M10_ry"))
+    dw_rx = float(S.sel(beam_state="dw", perturbation="M10_rx"))
+    assert abs(dv_ry) == pytest.approx(shift, rel=2e-3)
+    assert abs(dw_rx) == pytest.approx(shift * cos_aoi, rel=2e-3)
+    for col in ("M10_rx", "M10_ry"):
+        for row in ("Z2", "Z3", "dX_coude_focus", "dY_coude_focus"):
+            assert abs(float(S.sel(beam_state=row, perturbation=col))) < 1e-6 * shift
+

@@ -19,8 +19,9 @@ arms of the same telescope type), and the loops then close on the LOM outputs:
 - fast tip/tilt (UT: M2, AT: M6): senses (dX, dY) at the transmitted Coudé focus at f_tt, integrator, actuator
   dynamics, acts through the LOM columns of the actuated mirror's rx, ry (so its cross-coupling into OPD,
   Zernikes and pupil position is kept); none on a siderostat;
-- lateral pupil: senses (dv, dw) in the laboratory, integrator (zero gain by default, as at the VLTI), ideal
-  pupil-shift actuator standing for M10 (M10 is not part of the telescope LOMs: stated);
+- lateral pupil: senses (dv, dw) in the laboratory, integrator (zero gain by default, as at the VLTI), acting
+  through the LOM columns of M10's rx, ry where the train's LOM has them (UT: M10 near the Coude focus shifts the
+  pupil and leaves the image), otherwise an ideal pupil-shift actuator (AT, siderostat trains: stated);
 - fringe tracking: the arms' total piston z_Z1 goes to :func:`imod.control.loop.simulate_fringe_tracking`
   (FINITO-like sensor on the star baselines around the reference arm, OPD controller, delay lines).
 
@@ -68,6 +69,8 @@ class ArmModel:
         Beam-state rows of the sensed image position (dX, dY at the Coudé focus).
     lateral : LoopSpec or None
         Lateral pupil loop.
+    lateral_columns : (int, int) or None
+        LOM columns of M10's rx, ry (the pupil actuator); None: ideal pupil-shift actuator.
     tilt_to_image : ndarray, shape (2, 2)
         d(dX, dY) / d(on-sky tilt x, y) [m/rad] (effective focal length and axes from the LOM).
     tiptilt_info : dict
@@ -88,6 +91,7 @@ class ArmModel:
     tiptilt_columns: tuple[int, int] | None = None
     image_rows: tuple[int, int] | None = None
     lateral: LoopSpec | None = None
+    lateral_columns: tuple[int, int] | None = None
     tilt_to_image: np.ndarray | None = None
     tiptilt_info: dict = field(default_factory=dict)
 
@@ -145,8 +149,9 @@ def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], 
     """S_i T_i G_i(u_i) of every arm, shape ``(n_arm, n_state, n_t)`` (zero for arms without a structure plant).
 
     Arms sharing a plant are simulated as one batch; when that batch is the whole array the simulator's output
-    array is returned as is (no copy: its memory layout is time-major). ``inputs[i]`` (n_in, preroll + n_t): the
-    first ``preroll`` samples precede t = 0; their states are propagated, their outputs not computed.
+    array is returned as is (no copy; C-contiguous, each beam-state row's time series contiguous).
+    ``inputs[i]`` (n_in, preroll + n_t): the first ``preroll`` samples precede t = 0; their states are propagated,
+    their outputs not computed.
     """
     from imod.structure.simulate import ModalSimulator
 
@@ -165,7 +170,7 @@ def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], 
         st = arm0.lom @ arm0.to_lom
         sim = ModalSimulator(plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows],
                              st @ np.asarray(plant["D"])[rows])
-        y = sim.simulate(np.stack([inputs[i] for i in idx]), discard=preroll)     # (batch, n_state, n_t)
+        y = sim.simulate(np.stack([inputs[i] for i in idx]), discard=preroll, layout="state")   # (batch, n_state, n_t)
         if len(groups) == 1 and idx == list(range(len(arms))) and y.shape == tuple(shape):
             return y
         if out is None:
@@ -188,13 +193,14 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
     -------
     dict
         ``tiptilt`` / ``lateral``: per arm the :func:`imod.integrated.loops.simulate_loop` result restricted to the
-        arm's two channels (None where absent); ``tiptilt_rotation``: per arm (2, n_t) rotation of the actuated
-        mirror [rad] (None where absent).
+        arm's two channels (None where absent); ``tiptilt_rotation`` / ``lateral_rotation``: per arm (2, n_t)
+        rotation of the actuated mirror [rad] (None where absent or, for the pupil, where the actuator is ideal).
     """
     n_arm = len(arms)
     tt_out: list = [None] * n_arm
     lp_out: list = [None] * n_arm
     rot: list = [None] * n_arm
+    lrot: list = [None] * n_arm
     for kind in ("tiptilt", "lateral"):
         groups: dict = {}
         for i, arm in enumerate(arms):
@@ -209,13 +215,37 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
             for b, (i, r) in enumerate(zip(idx, rows, strict=True)):
                 part = {k: v[2 * b:2 * b + 2] for k, v in res.items()}
                 arm = arms[i]
-                if kind == "tiptilt":
-                    cols = list(arm.tiptilt_columns)
-                    k = arm.lom[np.ix_(r, cols)]
-                    rot[i] = np.linalg.solve(k, part["correction"])     # mirror rotation [rad]
-                    z[i] += arm.lom[:, cols] @ rot[i]
-                    tt_out[i] = part
+                cols = arm.tiptilt_columns if kind == "tiptilt" else arm.lateral_columns
+                if cols is not None:
+                    # the sensed correction as a rotation of the actuated mirror, seen through the whole LOM
+                    k_inv = np.linalg.inv(arm.lom[np.ix_(r, list(cols))])
+                    r_mirror = k_inv @ part["correction"]               # mirror rotation [rad]
+                    add_columns(z[i], arm.lom[:, list(cols)], r_mirror)
                 else:
-                    z[i, r] += part["correction"]                       # ideal pupil-shift actuator (M10)
-                    lp_out[i] = part
-    return {"tiptilt": tt_out, "lateral": lp_out, "tiptilt_rotation": rot}
+                    r_mirror = None
+                    z[i, r] += part["correction"]                       # ideal pupil-shift actuator
+                if kind == "tiptilt":
+                    rot[i], tt_out[i] = r_mirror, part
+                else:
+                    lrot[i], lp_out[i] = r_mirror, part
+    return {"tiptilt": tt_out, "lateral": lp_out, "tiptilt_rotation": rot, "lateral_rotation": lrot}
+
+
+def add_columns(z: np.ndarray, M: np.ndarray, r: np.ndarray, *, block: int = 2048) -> None:
+    """``z += M @ r`` in place, in time blocks that stay in the cache (no (n_state, n_t) temporary).
+
+    Parameters
+    ----------
+    z : ndarray, shape (n_state, n_t)
+        C-contiguous rows.
+    M : ndarray, shape (n_state, k)
+    r : ndarray, shape (k, n_t)
+    """
+    n_t = z.shape[-1]
+    tmp = np.empty((z.shape[0], min(block, n_t)))
+    for t0 in range(0, n_t, block):
+        t1 = min(t0 + block, n_t)
+        w = tmp[:, :t1 - t0]
+        np.matmul(M, r[:, t0:t1], out=w)
+        z[:, t0:t1] += w
+

@@ -28,6 +28,11 @@ log = logging.getLogger(__name__)
 
 #: mirror carrying the fast tip/tilt correction per telescope kind (paper Sect. 3.2.1: "M2 (UT) or M6 (AT)")
 TIPTILT_MIRROR = {"UT": "M2", "AT": "M6"}
+#: mirror of the lateral-pupil actuator (paper Sect. 3.2.1): M10 of the UT Coude train sits near the Coude focus, so
+#: its rotation shifts the laboratory pupil (dv, dw) without moving the image (UT lom.nc: |d(dv, dw)/d(rx, ry)| =
+#: 1.67-1.69 m/rad, Z2/Z3 below 1e-8 of that). The AT and siderostat trains in data/optics have no M10: there
+#: an ideal pupil-shift actuator stands in (stated in closed_loop.nc attrs ``arm<i>_lateral_pupil_actuator``)
+LATERAL_MIRROR = "M10"
 #: focal-plane output where the tip/tilt sensor sits (transmitted Coudé focus, paper Sect. 3.2.1)
 TIPTILT_OUTPUT = "coude_focus"
 
@@ -151,7 +156,20 @@ def build_arms(*, telescopes: list[dict], telescope_names: list[str], stations: 
                                    noise_rms=focal * sig_rad if tt_cfg.get("noise", True) else 0.0)
             arm.tiptilt_info = {"photons_per_sample": n_ph, "noise_rad": sig_rad, "focal_length_m": focal,
                                 "mirror": mirror}
+        if f"{LATERAL_MIRROR}_rx" in arm.perturbation_labels:
+            arm.lateral_columns = (arm.perturbation_labels.index(f"{LATERAL_MIRROR}_rx"),
+                                   arm.perturbation_labels.index(f"{LATERAL_MIRROR}_ry"))
         if name in loms and lp_cfg.get("gain", 0.0) > 0:
+            if arm.lateral_columns is not None and arm.image_rows is not None:
+                # the loops are closed one after the other (tip/tilt, then pupil): exact only if the pupil actuator
+                # does not move what the tip/tilt sensor sees (M10 sits downstream of the Coude focus)
+                lc = list(arm.lateral_columns)
+                pupil = [labels.index("dv"), labels.index("dw")]
+                leak = np.abs(arm.lom[np.ix_(list(arm.image_rows), lc)]).max()
+                if leak > 1e-6 * np.abs(arm.lom[np.ix_(pupil, lc)]).max():
+                    raise ValueError(f"telescope {name!r}: the lateral-pupil actuator {LATERAL_MIRROR} moves the "
+                                     f"tip/tilt sensor's quantity (|S| = {leak:.3g} in its LOM); the integrated model "
+                                     "needs the pupil actuator downstream of the tip/tilt sensor")
             arm.lateral = LoopSpec(base_rate_hz=rate, sensor_rate_hz=float(lp_cfg.get("sensor_rate_hz", 10.0)),
                                    gain=float(lp_cfg["gain"]), latency_samples=int(lp_cfg.get("latency_samples", 1)))
         arms.append(arm)
@@ -255,6 +273,10 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     rot = np.stack([np.zeros((2, n_t)) if r is None else r for r in loops["tiptilt_rotation"]])
     ds["tiptilt_rotation"] = var(rot, ("arm", "axis2", "time"), "rad",
                                  "rotation (rx, ry) of the tip/tilt mirror (M2 on a UT, M6 on an AT)")
+    if any(r is not None for r in loops["lateral_rotation"]):
+        lrot = np.stack([np.zeros((2, n_t)) if r is None else r for r in loops["lateral_rotation"]])
+        ds["lateral_pupil_rotation"] = var(lrot, ("arm", "axis2", "time"), "rad",
+                                           "rotation (rx, ry) of M10, the lateral-pupil actuator (0 where ideal)")
     ds["piston_open_loop"] = var(piston_open, ("arm", "time"), "m", "arm piston Z1, all loops open")
     ds.attrs["simulation_rate_hz"] = rate
     for i, arm in enumerate(arms):
@@ -274,6 +296,10 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
             ds.attrs[pre + "tiptilt_sensed"] = "image at the Coude focus" if arm.tilt_to_image is not None \
                 else "wavefront tilt Z2/Z3"
         ds.attrs[pre + "lateral_pupil"] = int(arm.lateral is not None)
+        if arm.lateral is not None:
+            ds.attrs[pre + "lateral_pupil_actuator"] = (f"{LATERAL_MIRROR} rx, ry through the LOM"
+                                                        if arm.lateral_columns is not None
+                                                        else "ideal pupil shift (no M10 in the train's LOM)")
     ds.attrs["block_model"] = json.dumps(model.to_dict(), sort_keys=True)
     ds.attrs["reference_arm"] = int(control["reference_arm"])
     return ds

@@ -57,7 +57,10 @@ def block_model(arms: list, *, control: dict, n_zernike_ho: int = 34) -> Model:
                 optics_in["p"] = _p("p", n_p, fb, MR)
             if arm.tiptilt is not None:
                 optics_in["p_tt"] = _p("p_tt", 2, fb, "rad")
-            optics_in["pupil_act"] = _p("pupil_act", 2, fb, "m")
+            if arm.lateral_columns is not None:
+                optics_in["p_lp"] = _p("p_lp", 2, fb, "rad")             # M10 rotation through the LOM
+            else:
+                optics_in["pupil_act"] = _p("pupil_act", 2, fb, "m")     # ideal pupil-shift actuator
         m.add(Block(f"{pre}optics", "optics", optics_in, {
             "z": _p("z", n_state, fb, "m", "beam state"), "image": _p("image", 2, fb, "m", "dX, dY Coude"),
             "pupil": _p("pupil", 2, fb, "m", "dv, dw"), "piston": _p("piston", 1, fb, "m", "Z1")}, group=g))
@@ -82,18 +85,24 @@ def block_model(arms: list, *, control: dict, n_zernike_ho: int = 34) -> Model:
             m.connect(f"{pre}tt_controller.u", f"{pre}tt_hold.u")
             m.connect(f"{pre}tt_hold.y", f"{pre}tt_actuator.u")
             m.connect(f"{pre}tt_actuator.r", f"{pre}optics.p_tt")
-        if "pupil_act" in optics_in:
+        if "pupil_act" in optics_in or "p_lp" in optics_in:
             fl = float(control.get("lateral_pupil", {}).get("sensor_rate_hz", 10.0))
             m.add(rate_transition(f"{pre}lp_integrate", size=2, unit="m", from_rate_hz=fb, to_rate_hz=fl,
                                   method="average", group=g))
             m.add(Block(f"{pre}lp_controller", "controller", {"y": _p("y", 2, fl, "m")},
-                        {"u": _p("u", 2, fl, "m", "M10 (gain 0)")}, group=g))
+                        {"u": _p("u", 2, fl, "m", "dv, dw command")}, group=g))
             m.add(rate_transition(f"{pre}lp_hold", size=2, unit="m", from_rate_hz=fl, to_rate_hz=fb, method="zoh",
                                   group=g))
             m.connect(f"{pre}optics.pupil", f"{pre}lp_integrate.u")
             m.connect(f"{pre}lp_integrate.y", f"{pre}lp_controller.y")
             m.connect(f"{pre}lp_controller.u", f"{pre}lp_hold.u")
-            m.connect(f"{pre}lp_hold.y", f"{pre}optics.pupil_act")
+            if "p_lp" in optics_in:
+                m.add(Block(f"{pre}lp_actuator", "actuator", {"u": _p("u", 2, fb, "m")},
+                            {"r": _p("r", 2, fb, "rad", "M10 rx, ry")}, group=g))
+                m.connect(f"{pre}lp_hold.y", f"{pre}lp_actuator.u")
+                m.connect(f"{pre}lp_actuator.r", f"{pre}optics.p_lp")
+            else:
+                m.connect(f"{pre}lp_hold.y", f"{pre}optics.pupil_act")
         m.add(Block(f"{pre}delay_line", "actuator", {"u": _p("u", 1, fb, "m"), "p": _p("p", 1, fb, "m")},
                     {"path": _p("path", 1, fb, "m", "piston + DL")}, group=g))
         m.connect(f"{pre}optics.piston", f"{pre}delay_line.p")
