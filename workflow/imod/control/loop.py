@@ -31,6 +31,27 @@ and wrapping are inactive. The DL update over one period uses the precomputed bl
 (:func:`imod.control.delay_line.block_response`); the DL outputs at every simulation sample are
 reconstructed afterwards, vectorised, from the block-start states.
 
+The sensor-rate loop has two implementations (``method`` of :func:`simulate_fringe_tracking`), equal to
+rounding (relative 1e-9 or better on every output, tested in ``tests/unit/test_loop_filter.py``):
+
+- ``"step"``, the reference (:func:`_track_baseline`): the recursion above period by period, plain floats,
+  one baseline after the other.
+- ``"filter"`` (default, :func:`_track_filter`): write the measurement ``m_k = y_k + r_k`` (``y_k`` the
+  period-mean residual OPD, ``r_k`` the sensor noise plus the wrap offset, a multiple of the wavelength).
+  For a given ``r`` the loop is linear and time-invariant, so its state space (DL block state, controller
+  integrator, queue of the ``1 + latency`` pending commands) is turned into transfer functions and run over
+  the whole record with ``scipy.signal.lfilter``, all baselines at once. ``r`` is found by a fixed-point
+  (Picard) iteration ``r <- F(y(r)) - y(r)`` with ``F`` the sensor formula (same float operations as the
+  reference): noise scaling ``1/V(y)`` depends on ``y`` only weakly and wraps are causal, so the realistic
+  cases converge in 1-7 iterations (criterion ``max_k |dr| <= 1e-13 (lambda + max|pbar| + |u0|)``, hence
+  identical wraps). After a fringe jump the next guess holds the new fringe; a baseline that has not
+  converged after ``_FILTER_MAX_ITER`` (30) iterations, or whose wraps progress too slowly to get there (a
+  loop that keeps slipping fringes), is recomputed with ``"step"``; an unconverged result is never
+  returned. ``ds.attrs["ft_method_used"]`` says which implementation produced each baseline. For 8 arms,
+  40 000 samples at 4 kHz, a 1 kHz sensor with realistic noise and a locked loop, the whole call takes
+  ~20 ms with ``"filter"`` (3 iterations) against ~65 ms with ``"step"`` (2-core development machine); a
+  loop that keeps slipping fringes costs ``"filter"`` ~25 % more than ``"step"`` (iterations, then fallback).
+
 Acquisition
 -----------
 With ``acquisition=True`` and fringe tracking on, the fringe search / group-delay acquisition is assumed
@@ -43,6 +64,7 @@ initial OPD (a multiple of the wavelength away from zero if ``|opd_i(0)| > lambd
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -54,6 +76,29 @@ from imod.control.fringe_sensor import _V_FLOOR, FringeSensor
 from imod.io.netcdf import var
 
 __all__ = ["simulate_fringe_tracking"]
+
+
+@functools.lru_cache(maxsize=32)
+def _loop_models(fs: float, sensor_rate_hz: float, m: int, latency: int, kind: str, ki: float, kp: float,
+                 dl_items: tuple) -> tuple:
+    """DL model, its block response, the controller and the loop margins (cached: pure functions of the
+    arguments; the returned objects are shared and must not be modified).
+
+    Returns
+    -------
+    tuple
+        ``(dl, blk, ctrl, margins)``: :func:`imod.control.delay_line.delay_line_model` at ``fs``,
+        :func:`imod.control.delay_line.block_response` over ``m`` steps, :func:`imod.control.controller.
+        opd_controller` at ``sensor_rate_hz`` and the four margins used in the attributes (dict of floats).
+    """
+    dl_kw = dict(dl_items)
+    dl = delay_line_model(sample_rate_hz=fs, **dl_kw)
+    blk = block_response(dl, m)
+    ctrl = opd_controller(sample_rate_hz=sensor_rate_hz, kind=kind, integral_gain=ki, proportional_gain=kp)
+    mg = loop_margins(simulation_rate_hz=fs, sensor_rate_hz=sensor_rate_hz, latency_samples=latency, kind=kind,
+                      integral_gain=ki, proportional_gain=kp, **dl_kw)
+    keys = ("phase_margin_deg", "gain_margin_db", "gain_crossover_hz", "closed_loop_bandwidth_hz")
+    return dl, blk, ctrl, {k: mg[k] for k in keys}
 
 
 def _validate_piston(piston_opd_m: np.ndarray, m: int) -> np.ndarray:
@@ -69,6 +114,55 @@ def _validate_piston(piston_opd_m: np.ndarray, m: int) -> np.ndarray:
     if not np.all(np.isfinite(piston)):
         raise ValueError("piston_opd_m contains non-finite values")
     return piston
+
+
+def _period_mean(a: np.ndarray, m: int) -> np.ndarray:
+    """Mean over consecutive groups of ``m`` samples along the last axis: ``a.reshape(..., -1, m).mean(-1)``.
+
+    For ``m < 8`` a sequential sum of the strided slices (faster, bitwise the same as the reshape-mean),
+    otherwise the reshape-mean itself.
+
+    Parameters
+    ----------
+    a : numpy.ndarray, shape (n, n_block * m)
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n_block)
+    """
+    if m >= 8:
+        return a.reshape(a.shape[0], -1, m).mean(axis=2)
+    out = a[:, 0::m].copy()
+    for i in range(1, m):
+        out += a[:, i::m]
+    out /= m
+    return out
+
+
+def _controller_scalars(ctrl) -> tuple[float, float, float, float]:
+    """``(A, B, C, D)`` of the one-state SISO controller as floats."""
+    return tuple(float(np.asarray(v).item()) for v in (ctrl.A, ctrl.B, ctrl.C, ctrl.D))
+
+
+def _sensor_constants(sensor: FringeSensor) -> tuple[float, float, bool, float, float, float, float]:
+    """Constants of the sensor model shared by both loop implementations (same float values).
+
+    Returns
+    -------
+    tuple
+        ``kph = 2 pi / lambda`` [rad/m], ``kopd = lambda / (2 pi)`` [m/rad], ``noisy``, ``pdsig = pi Delta
+        sigma`` [rad/m], visibility ``vis`` [-], floor ``vmin = _V_FLOOR vis`` [-] and ``sig_num`` [rad] (phase
+        noise rms times the effective visibility).
+    """
+    lam = float(sensor.wavelength_m)
+    kph = 2.0 * math.pi / lam
+    kopd = lam / (2.0 * math.pi)
+    noisy = not sensor.noise_free
+    pdsig = math.pi * sensor.wavenumber_width_per_m
+    vis = float(sensor.visibility)
+    vmin = _V_FLOOR * vis
+    sig_num = sensor._noise_numerator() / float(sensor.photons_per_sample) if noisy else 0.0
+    return kph, kopd, noisy, pdsig, vis, vmin, sig_num
 
 
 def _track_baseline(
@@ -104,17 +198,9 @@ def _track_baseline(
     b0, b1, b2 = blk.b_block.tolist()
     c0, c1, c2 = blk.c_mean[0].tolist()
     dm = float(blk.d_mean[0])
-    ac, bc, cc, dc = (float(np.asarray(v).item()) for v in (ctrl.A, ctrl.B, ctrl.C, ctrl.D))
-    lam = float(sensor.wavelength_m)
-    kph = 2.0 * math.pi / lam
-    kopd = lam / (2.0 * math.pi)
+    ac, bc, cc, dc = _controller_scalars(ctrl)
+    kph, kopd, noisy, pdsig, vis, vmin, sig_num = _sensor_constants(sensor)
     pi, twopi = math.pi, 2.0 * math.pi
-    noisy = not sensor.noise_free
-    if noisy:
-        pdsig = math.pi * sensor.wavenumber_width_per_m
-        vis = float(sensor.visibility)
-        vmin = _V_FLOOR * vis
-        sig_num = sensor._noise_numerator() / float(sensor.photons_per_sample)
     sin = math.sin
 
     n = pbar.size
@@ -152,6 +238,304 @@ def _track_baseline(
     return x_start, np.asarray(u_cmd[:n]), np.asarray(meas)
 
 
+# ------------------------------------------------------------------------------------ whole-record fast path
+
+_FILTER_MAX_ITER = 30  # fixed-point iterations before a baseline falls back to _track_baseline
+_FILTER_RTOL = 1e-13  # convergence: max |r_new - r| <= _FILTER_RTOL * (lambda + max|pbar| + |z0|)
+_FILTER_STALL_ITER = 5  # from this iteration on, give up early when the wraps' progress extrapolates too slow
+_METHODS = ("filter", "step")
+
+
+def _closed_loop_filters(blk, ctrl, latency: int) -> tuple[np.ndarray, np.ndarray]:
+    """Transfer functions of the closed sensor-rate recursion of :func:`_track_baseline` (linear part).
+
+    State ``s_k = [x_k (3, DL block state), xc_k (controller), u_k, u_{k+1}, ..., u_{k+latency}]`` (the command
+    queue; ``u_k`` is applied over period ``k``); input ``w_k``, the loop signal that enters the error as
+    ``e_k = -(z_k + w_k)`` with ``z_k = c_mean x_k + d_mean u_k`` the period-mean DL OPD. Outputs ``[z_k, u_k,
+    x_k (3)]``. The numerators come from the Markov parameters ``C A^(j-1) B`` (structural leading zeros exact:
+    ``z`` and ``u`` react to ``w`` after ``1 + latency`` periods, ``x`` after ``2 + latency``), the common
+    denominator is the characteristic polynomial of the closed-loop matrix.
+
+    Returns
+    -------
+    num : numpy.ndarray, shape (5, n + 1)
+        Numerators (coefficients of ``z^-j``), rows ``z, u, x0, x1, x2``; ``n = 5 + latency``.
+    den : numpy.ndarray, shape (n + 1,)
+        Denominator, ``den[0] = 1``.
+    """
+    a_b, b_b = blk.a_block, blk.b_block
+    c, dm = blk.c_mean[0], float(blk.d_mean[0])
+    ac, bc, cc, dc = _controller_scalars(ctrl)
+    lat = int(latency)
+    n = 5 + lat
+    iu, inew = 4, 4 + lat                  # u_k (applied now), u_{k+1+latency} (computed now)
+    a = np.zeros((n, n))
+    b = np.zeros(n)
+    a[:3, :3] = a_b
+    a[:3, iu] = b_b                         # x_{k+1} = A_b x_k + b_b u_k
+    a[3, :3] = -bc * c                      # xc_{k+1} = ac xc_k + bc e_k
+    a[3, 3] = ac
+    a[3, iu] += -bc * dm
+    b[3] = -bc
+    for i in range(lat):                    # queue shift u_{k+1+i} -> position i
+        a[iu + i, iu + i + 1] = 1.0
+    a[inew, :3] += -dc * c                  # u_{k+1+latency} = cc xc_k + dc e_k
+    a[inew, 3] += cc
+    a[inew, iu] += -dc * dm
+    b[inew] = -dc
+    cmat = np.zeros((5, n))
+    cmat[0, :3], cmat[0, iu] = c, dm
+    cmat[1, iu] = 1.0
+    cmat[2:, :3] = np.eye(3)
+    den = np.real(np.poly(a))
+    markov = np.zeros((5, n + 1))           # h_0 = 0 (no feedthrough), h_j = C A^(j-1) B
+    v = b.copy()
+    for j in range(1, n + 1):
+        markov[:, j] = cmat @ v
+        v = a @ v
+    num = np.zeros((5, n + 1))
+    for i in range(n + 1):                  # N = den * H truncated to degree n (Cayley-Hamilton: exact)
+        num[:, i] = markov[:, i::-1] @ den[:i + 1]
+    return num, den
+
+
+def _measure_filter(y: np.ndarray, normal: np.ndarray, consts) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised sensor output of :func:`_track_baseline` (same formula and float operations).
+
+    Returns
+    -------
+    measured : numpy.ndarray, same shape as ``y``
+        Wrapped, noisy measurement [m].
+    wrap : numpy.ndarray, same shape as ``y``
+        Phase removed by the wrapping, ``2 pi n`` with integer ``n`` (to rounding) [rad].
+    """
+    kph, kopd, noisy, pdsig, vis, vmin, sig_num = consts
+    twopi = 2.0 * math.pi
+    ph = kph * y
+    if noisy:
+        t = pdsig * y
+        v = np.sin(t)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v /= t
+        np.abs(v, out=v)
+        v *= vis
+        v[t == 0.0] = vis
+        np.maximum(v, vmin, out=v)
+        np.divide(sig_num, v, out=v)
+        v *= normal
+        ph += v
+    ph_w = math.pi - ph                     # (pi - ph) % 2 pi, computed only where it is not the identity
+    out = (ph_w < 0.0) | (ph_w >= twopi)
+    if out.any():
+        ph_w[out] %= twopi
+    np.subtract(math.pi, ph_w, out=ph_w)
+    ph -= ph_w
+    ph_w *= kopd
+    return ph_w, ph
+
+
+def _hold_new_fringe(r: np.ndarray, dr: np.ndarray, wrap: np.ndarray, lam: float, latency: int) -> np.ndarray:
+    """Next fixed-point guess after a wrap change (in place); first period of the change per baseline.
+
+    The first period ``k_w`` where the wrap offset changed (``|dr| > lambda/2``) is exact (causality). When the
+    change lasts longer than the loop delay (``> 1 + latency`` periods: a fringe jump, not a one-period noise
+    wrap) the loop most likely locks on that new fringe ``n(k_w)``, so the wrap offset of all later periods of
+    ``r`` is set to ``-n(k_w) lambda`` (noise part kept). A guess only (convergence is checked on the plain
+    fixed point), it saves about one iteration per loop delay of the transient.
+
+    Parameters
+    ----------
+    r : numpy.ndarray, shape (n_act, n_block)
+        Next guess of the measurement offsets (modified in place) [m].
+    dr : numpy.ndarray, shape (n_act, n_block)
+        Change of ``r`` in the last iteration [m].
+    wrap : numpy.ndarray, shape (n_act, n_block)
+        Wrap phase ``2 pi n`` of ``r`` (:func:`_measure_filter`) [rad].
+    lam : float
+        Wavelength [m].
+    latency : int
+        Sensor latency [periods].
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (n_act,)
+        ``k_w`` per baseline, ``n_block`` where no wrap changed.
+    """
+    n_block = r.shape[1]
+    wrapped = np.abs(dr) > 0.5 * lam
+    has = wrapped.any(axis=1)
+    k_w = np.where(has, np.argmax(wrapped, axis=1), n_block)
+    for i in np.flatnonzero(has):
+        k = k_w[i]
+        jump = lam * round(dr[i, k] / lam)
+        same = np.abs(dr[i, k:] - jump) < 0.25 * lam
+        run = int(np.argmin(same)) if not same.all() else same.size
+        if run > 1 + latency and k + run < n_block:
+            n = np.rint(wrap[i, k:] / (2.0 * math.pi))
+            r[i, k:] += (n - n[0]) * lam
+    return k_w
+
+
+def _track_filter(
+    pbar: np.ndarray,
+    normal: np.ndarray,
+    *,
+    blk,
+    ctrl,
+    sensor: FringeSensor,
+    latency: int,
+    u0: np.ndarray,
+    x0: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sensor-rate loop of all baselines at once: linear filters over the whole record + fixed-point iteration.
+
+    Writing the measurement as ``m_k = y_k + r_k`` (``y_k`` the period-mean residual OPD, ``r_k`` the sensor
+    noise and the wrap offset, a multiple of the wavelength), the recursion of :func:`_track_baseline` is linear
+    for a given ``r``: ``y = pbar + z``, ``z = z0 + H_z(w)`` with the loop signal ``w = pbar + r + z0``
+    (:func:`_closed_loop_filters`, ``scipy.signal.lfilter`` along time). The loop starts at its equilibrium
+    (``x0`` is the DL equilibrium for the held command ``u0``, the integrator holds ``u0``, every queued command
+    is ``u0``; ``z0 = c_mean x0 + d_mean u0 = u0``), so the initial-condition response is the constant
+    ``(z0, u0, x0)`` and ``H`` acts from zero state. ``r`` is found by Picard iteration ``r <- F(y(r)) - y(r)``,
+    ``F`` the sensor formula of :func:`_track_baseline`, starting from ``r = F(y) - y`` for ``y`` exact over
+    the first ``1 + latency`` periods (no command change yet) and at the fringe nearest to the initial OPD
+    afterwards; a baseline has converged when ``max_k |r_new - r| <= _FILTER_RTOL (lambda + max|pbar| + |z0|)``
+    (so the wraps are identical). The loop being causal and ``F`` depending on ``y`` only weakly (the coherence
+    envelope of the noise rms) besides the wraps, a few iterations suffice; each one makes at least
+    ``1 + latency`` more periods exact, and after a fringe jump the next guess holds the new fringe
+    (:func:`_hold_new_fringe`). From iteration ``_FILTER_STALL_ITER`` on, a baseline whose wraps changed in
+    each of the last ``_FILTER_STALL_ITER`` iterations, with the first change advancing so slowly that,
+    extrapolated, it would not reach the end of the record within ``_FILTER_MAX_ITER`` iterations (a loop
+    that keeps slipping fringes), is given up at once.
+
+    Parameters
+    ----------
+    pbar : numpy.ndarray, shape (n_base, n_block)
+        Differential piston averaged over each sensor period [m].
+    normal : numpy.ndarray, shape (n_base, n_block)
+        Standard-normal deviates of the sensor noise [-].
+    blk, ctrl, sensor, latency
+        As :func:`_track_baseline`.
+    u0 : numpy.ndarray, shape (n_base,)
+        Initial (held and queued) command [m].
+    x0 : numpy.ndarray, shape (n_base, 3)
+        Initial DL state, ``steady_state(dl, u0)``.
+
+    Returns
+    -------
+    x_start : numpy.ndarray, shape (n_base, n_block, 3)
+        DL state at the start of each sensor period (undefined where not converged).
+    u_blocks : numpy.ndarray, shape (n_base, n_block)
+        DL command held over each period [m].
+    measured : numpy.ndarray, shape (n_base, n_block)
+        Sensor output of each period [m].
+    iterations : numpy.ndarray of int, shape (n_base,)
+        Fixed-point iterations (linear-filter runs) used; ``-1`` where a baseline did not converge (within
+        ``_FILTER_MAX_ITER``, given up early, or non-finite: an unstable loop); its outputs must then be
+        recomputed with :func:`_track_baseline`.
+    """
+    from scipy.signal import lfilter
+
+    pbar = np.asarray(pbar, dtype=float)
+    n_base, n_block = pbar.shape
+    num, den = _closed_loop_filters(blk, ctrl, latency)
+    consts = _sensor_constants(sensor)
+    lam = float(sensor.wavelength_m)
+    u0 = np.asarray(u0, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    c, dm = blk.c_mean[0], float(blk.d_mean[0])
+    z0 = c[0] * x0[:, 0] + c[1] * x0[:, 1] + c[2] * x0[:, 2] + dm * u0
+    base = pbar + z0[:, None]               # y = base + H_z(w), w = base + r
+    tol = _FILTER_RTOL * (lam + np.max(np.abs(pbar), axis=1) + np.abs(z0))
+    # initial guess of y: exact before the first command change, then the fringe nearest to the initial OPD
+    n_exact = min(1 + int(latency), n_block)
+    y_guess = np.repeat(lam * np.round(base[:, :1] / lam), n_block, axis=1)
+    y_guess[:, :n_exact] = base[:, :n_exact]
+    r = _measure_filter(y_guess, normal, consts)[0] - y_guess
+    measured = np.empty((n_base, n_block))
+    r_used = np.empty((n_base, n_block))
+    iterations = np.full(n_base, -1, dtype=int)
+    active = np.arange(n_base)
+    max_iter = int(_FILTER_MAX_ITER)
+    first_wrap = np.zeros((n_base, max_iter + 1), dtype=int)   # first wrap change of each iteration
+    for it in range(1, max_iter + 1):
+        b_act = base[active]
+        y = b_act + lfilter(num[0], den, b_act + r, axis=-1)
+        finite = np.isfinite(y).all(axis=1)     # an unstable loop: leave it to the reference
+        if not finite.all():
+            active, r, y, b_act = active[finite], r[finite], y[finite], b_act[finite]
+            if active.size == 0:
+                break
+        m_act, wrap = _measure_filter(y, normal[active], consts)
+        r_new = m_act - y
+        dr = r_new - r
+        done = np.max(np.abs(dr), axis=1) <= tol[active]
+        idx = active[done]
+        measured[idx] = m_act[done]
+        r_used[idx] = r[done]
+        iterations[idx] = it
+        keep = ~done
+        active, r, dr, wrap = active[keep], r_new[keep], dr[keep], wrap[keep]
+        if active.size == 0 or it == max_iter:
+            break
+        k_w = _hold_new_fringe(r, dr, wrap, lam, latency)
+        first_wrap[active, it] = k_w
+        if it >= _FILTER_STALL_ITER:            # extrapolated progress of the wraps too slow: reference loop
+            recent = first_wrap[active, it - _FILTER_STALL_ITER + 1:it + 1]
+            rate = (k_w - recent[:, 0]) / (_FILTER_STALL_ITER - 1)
+            slow = np.all(recent < n_block, axis=1) & ((n_block - k_w) > (max_iter - it) * rate)
+            active, r = active[~slow], r[~slow]
+            if active.size == 0:
+                break
+    x_start = np.full((n_base, n_block, 3), np.nan)
+    u_blocks = np.full((n_base, n_block), np.nan)
+    ok = np.flatnonzero(iterations > 0)
+    if ok.size:
+        w = base[ok] + r_used[ok]
+        u_blocks[ok] = u0[ok, None] + lfilter(num[1], den, w, axis=-1)
+        for i in range(3):
+            x_start[ok, :, i] = x0[ok, i, None] + lfilter(num[2 + i], den, w, axis=-1)
+    return x_start, u_blocks, measured, iterations
+
+
+def _dl_outputs(blk, x_start: np.ndarray, u_blocks: np.ndarray, ref: int) -> tuple[np.ndarray, np.ndarray]:
+    """DL outputs and held command at every simulation sample, all arms at once (the reference arm's are 0).
+
+    Same as :meth:`imod.control.delay_line.BlockResponse.outputs` per baseline (to rounding); the baselines
+    are the arms ``0 .. n_arm - 1`` without ``ref``, in order.
+
+    Parameters
+    ----------
+    x_start : numpy.ndarray, shape (n_base, n_block, n_state)
+        DL state at the start of each sensor period.
+    u_blocks : numpy.ndarray, shape (n_base, n_block)
+        Command held over each period [m].
+    ref : int
+        Reference arm.
+
+    Returns
+    -------
+    y : numpy.ndarray, shape (n_output, n_base + 1, n_block * m)
+        DL outputs (``opd``, ``piezo_opd``) of every arm [m].
+    cmd : numpy.ndarray, shape (n_base + 1, n_block * m)
+        Held command of every arm [m].
+    """
+    n_out, m, _ = blk.c_steps.shape
+    n_base, n_block = u_blocks.shape
+    xu = np.concatenate([x_start, u_blocks[:, :, None]], axis=2)          # [x_k, u_k]
+    cd = np.concatenate([blk.c_steps, blk.d_steps[:, :, None]], axis=2)   # [C A^i, d_i]: (n_out, m, n_state + 1)
+    y = np.empty((n_out, n_base + 1, n_block, m))
+    cmd = np.empty((n_base + 1, n_block, m))
+    y[:, ref] = 0.0
+    cmd[ref] = 0.0
+    for arms, base in ((slice(0, ref), slice(0, ref)), (slice(ref + 1, None), slice(ref, None))):
+        if arms.start == n_base + 1 or base.stop == 0:
+            continue
+        cmd[arms] = u_blocks[base, :, None]
+        for o in range(n_out):
+            np.matmul(xu[base], cd[o].T, out=y[o, arms])
+    return y.reshape(n_out, n_base + 1, n_block * m), cmd.reshape(n_base + 1, n_block * m)
+
+
 def simulate_fringe_tracking(
     piston_opd_m: np.ndarray,
     *,
@@ -169,6 +553,7 @@ def simulate_fringe_tracking(
     opd_per_displacement: float = 2.0,
     acquisition: bool = True,
     start_time_s: float = 0.0,
+    method: str = "filter",
 ) -> xr.Dataset:
     """Simulate the fringe-tracking loop of ``n_arm`` arms (star topology) at the simulation rate.
 
@@ -198,6 +583,13 @@ def simulate_fringe_tracking(
         Start locked on the white-light fringe (see module docstring); only used with fringe tracking.
     start_time_s : float
         Time of the first sample [s].
+    method : {"filter", "step"}
+        Implementation of the closed sensor-rate loop (fringe tracking on); both give the same result to
+        rounding (relative 1e-9 or better, tested). ``"step"``: the reference, a scalar recursion period by
+        period, one baseline after the other. ``"filter"`` (default): all baselines at once as linear filters
+        over the whole record (``scipy.signal.lfilter``) with a fixed-point iteration on the measurement's
+        noise and wrap offsets; a baseline that has not converged within ``_FILTER_MAX_ITER`` iterations is
+        recomputed with ``"step"`` (see the module docstring, Timing). Unused with ``fringe_tracking=False``.
 
     Returns
     -------
@@ -209,17 +601,24 @@ def simulate_fringe_tracking(
         (baseline, time); ``sensor_opd_true`` (period-mean residual), ``sensor_opd_measured``,
         ``sensor_noise_rms`` (baseline, sample); ``residual_opd_rms`` (baseline). Coordinate
         ``sample_time`` [s] is the start of each sensor period's integration. Attributes: rates, gains,
-        latency, ``fringe_tracking`` / ``acquisition`` as 0/1, loop margins, ``residual_opd_rms_m``.
+        latency, ``fringe_tracking`` / ``acquisition`` as 0/1, loop margins, ``residual_opd_rms_m``;
+        ``ft_method`` (the requested ``method``), ``ft_method_used`` (comma-separated, one entry per baseline in
+        ``baseline`` order: ``"filter"``, ``"step"`` (requested, or the fallback of a non-converged
+        ``"filter"``) or ``"none"`` without fringe tracking) and ``ft_filter_iterations`` (int per baseline:
+        fixed-point iterations of the filter path, 0 where it was not used or did not converge).
 
     Raises
     ------
     ValueError
-        Non-divisible rates, wrong ``piston_opd_m`` shape or non-finite values, bad ``reference_arm``.
+        Non-divisible rates, wrong ``piston_opd_m`` shape or non-finite values, bad ``reference_arm``, unknown
+        ``method``.
     """
     if not isinstance(sensor, FringeSensor):
         raise ValueError(f"sensor must be a FringeSensor, got {type(sensor).__name__}")
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if method not in _METHODS:
+        raise ValueError(f"method = {method!r}: expected one of {_METHODS}")
     fs = float(sample_rate_hz)
     m = decimation(fs, sensor.sample_rate_hz, simulation_name="sample_rate_hz",
                    sensor_name="sensor.sample_rate_hz")
@@ -236,38 +635,48 @@ def simulate_fringe_tracking(
 
     dl_kw = dict(piezo_frequency_hz=piezo_frequency_hz, piezo_damping=piezo_damping,
                  carriage_bandwidth_hz=carriage_bandwidth_hz, opd_per_displacement=opd_per_displacement)
-    dl = delay_line_model(sample_rate_hz=fs, **dl_kw)
-    blk = block_response(dl, m)
-    ctrl = opd_controller(sample_rate_hz=sensor.sample_rate_hz, kind=kind, integral_gain=ki,
-                          proportional_gain=kp)
+    dl, blk, ctrl, margins = _loop_models(fs, float(sensor.sample_rate_hz), m, latency, kind, ki, kp,
+                                          tuple((k, float(v)) for k, v in dl_kw.items()))
 
     arms_ctrl = [i for i in range(n_arm) if i != ref]
     n_base = len(arms_ctrl)
     n_block = -(-n_time // m)
     n_pad = n_block * m
     n_complete = n_time // m
-    padded = np.concatenate([piston, np.repeat(piston[:, -1:], n_pad - n_time, axis=1)], axis=1)
+    padded = piston if n_pad == n_time else np.concatenate(
+        [piston, np.repeat(piston[:, -1:], n_pad - n_time, axis=1)], axis=1)
     diff = padded[arms_ctrl] - padded[ref]  # (n_base, n_pad): opd_i without DL
-    pbar = diff.reshape(n_base, n_block, m).mean(axis=2)
+    pbar = _period_mean(diff, m)
     normal = rng.standard_normal((n_base, n_block))
 
-    dl_opd = np.zeros((n_arm, n_pad))
-    dl_piezo = np.zeros((n_arm, n_pad))
-    dl_cmd = np.zeros((n_arm, n_pad))
     measured = np.empty((n_base, n_block))
+    used = ["none"] * n_base
+    iterations = np.zeros(n_base, dtype=int)
     if fringe_tracking:
-        for j, arm in enumerate(arms_ctrl):
-            u0 = -diff[j, 0] if acquisition else 0.0
-            x0 = steady_state(dl, u0)
-            x_start, u_blocks, measured[j] = _track_baseline(
-                pbar[j], normal[j], blk=blk, ctrl=ctrl, sensor=sensor, latency=latency, u0=u0, x0=x0
+        u0 = -diff[:, 0] if acquisition else np.zeros(n_base)
+        x0 = np.array([steady_state(dl, float(u)) for u in u0])
+        kw_loop = dict(blk=blk, ctrl=ctrl, sensor=sensor, latency=latency)
+        if method == "filter":
+            x_start, u_blocks, measured, it = _track_filter(pbar, normal, u0=u0, x0=x0, **kw_loop)
+            fallback = np.flatnonzero(it < 0)
+            iterations = np.maximum(it, 0)
+            used = ["filter"] * n_base
+        else:
+            x_start = np.empty((n_base, n_block, 3))
+            u_blocks = np.empty((n_base, n_block))
+            fallback = np.arange(n_base)
+        for j in fallback:
+            x_start[j], u_blocks[j], measured[j] = _track_baseline(
+                pbar[j], normal[j], u0=float(u0[j]), x0=x0[j], **kw_loop
             )
-            y = blk.outputs(x_start, u_blocks)
-            dl_opd[arm], dl_piezo[arm] = y[0], y[1]
-            dl_cmd[arm] = np.repeat(u_blocks, m)
+            used[j] = "step"
+        (dl_opd, dl_piezo), dl_cmd = _dl_outputs(blk, x_start, u_blocks, ref)
         residual = diff + dl_opd[arms_ctrl]
-        true_mean = residual.reshape(n_base, n_block, m).mean(axis=2)
+        true_mean = _period_mean(residual, m)
     else:
+        dl_opd = np.zeros((n_arm, n_pad))
+        dl_piezo = np.zeros((n_arm, n_pad))
+        dl_cmd = np.zeros((n_arm, n_pad))
         residual = diff
         true_mean = pbar
         measured = sensor.measure_from_normal(pbar, normal)
@@ -280,9 +689,6 @@ def simulate_fringe_tracking(
     noise_rms = sensor.noise_rms_m(true_mean)
     rms = np.sqrt(np.mean(residual**2, axis=1))
     labels = [f"{i}-{ref}" for i in arms_ctrl]
-    margins = loop_margins(simulation_rate_hz=fs, sensor_rate_hz=sensor.sample_rate_hz,
-                           latency_samples=latency, kind=kind, integral_gain=ki, proportional_gain=kp,
-                           **dl_kw)
 
     t = float(start_time_s) + np.arange(n_time) / fs
     ts = float(start_time_s) + np.arange(n_complete) * m / fs
@@ -340,6 +746,9 @@ def simulate_fringe_tracking(
         "sign_convention": "L_i = p_i + d_i; residual_opd = L_i - L_ref; d_ref = 0; "
                            "controller error = -measured OPD",
         "frame": "geometric delay removed (tracked by the DL model trajectory); VINCI scan not included",
+        "ft_method": method,
+        "ft_method_used": ",".join(used),
+        "ft_filter_iterations": iterations,
     }
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
 
