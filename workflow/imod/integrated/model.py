@@ -125,23 +125,34 @@ def atmosphere_beam_state(arm: ArmModel, *, piston_m: np.ndarray, tilt_rad: np.n
                           out: np.ndarray | None = None) -> np.ndarray:
     """Atmospheric part a_i(t) of the beam state, shape (n_state, n_t); added into ``out`` when given."""
     lab = arm.state_labels
+    row = {s: k for k, s in enumerate(lab)}
     n_t = piston_m.shape[-1]
     a = np.zeros((len(lab), n_t)) if out is None else out
-    a[lab.index("Z1")] += piston_m
-    a[lab.index("Z2")] += tilt_rad[0] * arm.aperture_diameter_m / 4.0
-    a[lab.index("Z3")] += tilt_rad[1] * arm.aperture_diameter_m / 4.0
+    a[row["Z1"]] += piston_m
+    a[row["Z2"]] += tilt_rad[0] * (arm.aperture_diameter_m / 4.0)
+    a[row["Z3"]] += tilt_rad[1] * (arm.aperture_diameter_m / 4.0)
     if arm.tilt_to_image is not None:
         img = arm.tilt_to_image @ tilt_rad
         for name in [s for s in lab if s.startswith("dX_")]:
             o = name[3:]
             if o == "coude_focus" or arm.image_rows is None:
-                a[lab.index(f"dX_{o}")] += img[0]
-                a[lab.index(f"dY_{o}")] += img[1]
+                a[row[f"dX_{o}"]] += img[0]
+                a[row[f"dY_{o}"]] += img[1]
     if zernike_m is not None:
         for k, j in enumerate(zernike_noll):
-            if f"Z{j}" in lab:
-                a[lab.index(f"Z{j}")] += zernike_m[k]
+            r = row.get(f"Z{j}")
+            if r is not None:
+                a[r] += zernike_m[k]
     return a
+
+
+def rms_about_mean(z: np.ndarray) -> np.ndarray:
+    """Standard deviation over the last axis from the sum and the sum of squares (BLAS matrix-vector product and
+    ``np.vecdot``: one fast pass each; z is metre-scale, no cancellation issue at float64). Shape ``z.shape[:-1]``."""
+    n = z.shape[-1]
+    s1 = z @ np.ones(n)
+    s2 = np.vecdot(z, z)
+    return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
 
 
 def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], shape: tuple[int, int, int], *,
@@ -220,7 +231,7 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
                     # the sensed correction as a rotation of the actuated mirror, seen through the whole LOM
                     k_inv = np.linalg.inv(arm.lom[np.ix_(r, list(cols))])
                     r_mirror = k_inv @ part["correction"]               # mirror rotation [rad]
-                    add_columns(z[i], arm.lom[:, list(cols)], r_mirror)
+                    z[i] += arm.lom[:, list(cols)] @ r_mirror
                 else:
                     r_mirror = None
                     z[i, r] += part["correction"]                       # ideal pupil-shift actuator
@@ -229,23 +240,3 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
                 else:
                     lrot[i], lp_out[i] = r_mirror, part
     return {"tiptilt": tt_out, "lateral": lp_out, "tiptilt_rotation": rot, "lateral_rotation": lrot}
-
-
-def add_columns(z: np.ndarray, M: np.ndarray, r: np.ndarray, *, block: int = 2048) -> None:
-    """``z += M @ r`` in place, in time blocks that stay in the cache (no (n_state, n_t) temporary).
-
-    Parameters
-    ----------
-    z : ndarray, shape (n_state, n_t)
-        C-contiguous rows.
-    M : ndarray, shape (n_state, k)
-    r : ndarray, shape (k, n_t)
-    """
-    n_t = z.shape[-1]
-    tmp = np.empty((z.shape[0], min(block, n_t)))
-    for t0 in range(0, n_t, block):
-        t1 = min(t0 + block, n_t)
-        w = tmp[:, :t1 - t0]
-        np.matmul(M, r[:, t0:t1], out=w)
-        z[:, t0:t1] += w
-

@@ -18,6 +18,7 @@ from imod.integrated.loops import LoopSpec
 from imod.integrated.model import (
     ArmModel,
     atmosphere_beam_state,
+    rms_about_mean,
     simulate_arm_loops,
     structure_beam_state,
     tilt_to_image_matrix,
@@ -35,15 +36,6 @@ TIPTILT_MIRROR = {"UT": "M2", "AT": "M6"}
 LATERAL_MIRROR = "M10"
 #: focal-plane output where the tip/tilt sensor sits (transmitted Coudé focus, paper Sect. 3.2.1)
 TIPTILT_OUTPUT = "coude_focus"
-
-
-def _rms_about_mean(z: np.ndarray) -> np.ndarray:
-    """Standard deviation over the last axis in one pass (sum and sum of squares; z is m-scale, no cancellation
-    issue at float64), for arrays in any memory layout."""
-    n = z.shape[-1]
-    s1 = z.sum(axis=-1)
-    s2 = np.einsum("...t,...t->...", z, z)
-    return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
 
 
 def _remap_rows(lom: xr.Dataset, labels: list[str]) -> np.ndarray:
@@ -227,13 +219,13 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     labels = arms[0].state_labels
     z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre)
     has_struct = np.array([arm.plant is not None for arm in arms])
-    z_struct_rms = np.where(has_struct[:, None], _rms_about_mean(z), 0.0)
+    z_struct_rms = np.where(has_struct[:, None], rms_about_mean(z), 0.0)
     for i, arm in enumerate(arms):
         atmosphere_beam_state(arm, piston_m=piston[i], tilt_rad=tilt[i],
                               zernike_m=None if zern is None else zern[i], zernike_noll=noll, out=z[i])
     iz1 = labels.index("Z1")
     rows = [labels.index(f"dX_{TIPTILT_OUTPUT}"), labels.index(f"dY_{TIPTILT_OUTPUT}")]
-    z_open_rms = _rms_about_mean(z)
+    z_open_rms = rms_about_mean(z)
     image_open = z[:, rows].copy()
     piston_open = z[:, iz1].copy()
     rng = np.random.default_rng(control["seed"])
