@@ -205,6 +205,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--arms", type=int, default=8)
     ap.add_argument("--skip-peer", action="store_true")
+    ap.add_argument("--repeat", type=int, default=5, help="timed runs of ours (best and median are printed)")
     args = ap.parse_args()
     cfg = config(args.arms)
     fs = cfg["control"]["simulation_rate_hz"]
@@ -217,9 +218,12 @@ def main():
     print(f"{args.arms} UT arms, {args.seconds} s at {fs:.0f} Hz ({n_t} steps), N = 37, BLAS threads {threads}")
 
     ds, t_multi = run_ours(cfg, dist, plants, loms, transforms)
-    ds, t_multi = min((run_ours(cfg, dist, plants, loms, transforms) for _ in range(3)), key=lambda r: r[1])
-    print(f"ours, multi-rate (TT/FSU 1 kHz): {t_multi:.3f} s  real-time factor {args.seconds / t_multi:.1f}; "
-          f"FT residual rms {ds['residual_opd_rms'].values.max() * 1e9:.1f} nm")
+    runs = [run_ours(cfg, dist, plants, loms, transforms) for _ in range(args.repeat)]
+    ds, t_multi = min(runs, key=lambda r: r[1])
+    t_med = float(np.median([r[1] for r in runs]))
+    print(f"ours, multi-rate (TT/FSU 1 kHz): {t_multi:.3f} s (best of {args.repeat}; median {t_med:.3f} s)  "
+          f"real-time factor {args.seconds / t_multi:.1f}; FT residual rms "
+          f"{ds['residual_opd_rms'].values.max() * 1e9:.1f} nm")
 
     single = copy.deepcopy(cfg)
     c = single["control"]
@@ -231,8 +235,8 @@ def main():
     c["acquisition"] = False
     # the python-control model starts from rest: compare without the structure preroll
     dist1 = dist.drop_vars(["structure_wind_force_preroll", "structure_ground_acceleration_preroll"])
-    ours, t_ours = min((run_ours(single, dist1, plants, loms, transforms, noise=False) for _ in range(3)),
-                       key=lambda r: r[1])
+    ours, t_ours = min((run_ours(single, dist1, plants, loms, transforms, noise=False)
+                        for _ in range(args.repeat)), key=lambda r: r[1])
     print(f"ours, single-rate (all 4 kHz):    {t_ours:.3f} s  real-time factor {args.seconds / t_ours:.1f}; "
           f"FT residual rms {ours['residual_opd_rms'].values.max() * 1e9:.1f} nm")
 
@@ -246,7 +250,8 @@ def main():
     floor = flops / rate
     print(f"FLOP floor: {flop_step} flop/arm/step x {args.arms} arms x {n_t} steps = {flops:.3e} flop; DGEMM "
           f"{rate / 1e9:.1f} GFLOP/s (all cores) -> floor {floor:.3f} s; ours single-rate / floor = "
-          f"{t_ours / floor:.2f}, multi-rate / floor = {t_multi:.3f}/{floor:.3f} = {t_multi / floor:.2f}")
+          f"{t_ours / floor:.2f}, multi-rate / floor = {t_multi:.3f}/{floor:.3f} = {t_multi / floor:.2f} (target "
+          f"<= 3; median run {t_med / floor:.2f})")
     rate1 = dgemm_rate_one_core()
     print(f"  at the one-core DGEMM peak {rate1 / 1e9:.1f} GFLOP/s: floor {flops / rate1:.3f} s; multi-rate / floor "
           f"= {t_multi / (flops / rate1):.2f} (the loops' recursions are serial, only the structure GEMMs use 2 cores)")

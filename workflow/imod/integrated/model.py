@@ -155,14 +155,15 @@ def rms_about_mean(z: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
 
 
-def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], shape: tuple[int, int, int], *,
+def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, int], *,
                          preroll: int = 0) -> np.ndarray:
     """S_i T_i G_i(u_i) of every arm, shape ``(n_arm, n_state, n_t)`` (zero for arms without a structure plant).
 
     Arms sharing a plant are simulated as one batch; when that batch is the whole array the simulator's output
     array is returned as is (no copy; C-contiguous, each beam-state row's time series contiguous).
     ``inputs[i]`` (n_in, preroll + n_t): the first ``preroll`` samples precede t = 0; their states are propagated,
-    their outputs not computed.
+    their outputs not computed. ``inputs`` is a list (None for arms without a plant) or one (n_arm, n_in,
+    preroll + n_t) array.
     """
     from imod.structure.simulate import ModalSimulator
 
@@ -181,7 +182,11 @@ def structure_beam_state(arms: list[ArmModel], inputs: list[np.ndarray | None], 
         st = arm0.lom @ arm0.to_lom
         sim = ModalSimulator(plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows],
                              st @ np.asarray(plant["D"])[rows])
-        y = sim.simulate(np.stack([inputs[i] for i in idx]), discard=preroll, layout="state")   # (batch, n_state, n_t)
+        if isinstance(inputs, np.ndarray) and idx == list(range(idx[0], idx[-1] + 1)):
+            u = inputs[idx[0]:idx[-1] + 1]                        # consecutive arms of one array: no copy
+        else:
+            u = np.stack([inputs[i] for i in idx])
+        y = sim.simulate(u, discard=preroll, layout="state")      # (batch, n_state, n_t)
         if len(groups) == 1 and idx == list(range(len(arms))) and y.shape == tuple(shape):
             return y
         if out is None:
@@ -231,7 +236,7 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
                     # the sensed correction as a rotation of the actuated mirror, seen through the whole LOM
                     k_inv = np.linalg.inv(arm.lom[np.ix_(r, list(cols))])
                     r_mirror = k_inv @ part["correction"]               # mirror rotation [rad]
-                    z[i] += arm.lom[:, list(cols)] @ r_mirror
+                    add_product(z[i], arm.lom[:, list(cols)], r_mirror)
                 else:
                     r_mirror = None
                     z[i, r] += part["correction"]                       # ideal pupil-shift actuator
@@ -240,3 +245,26 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
                 else:
                     lrot[i], lp_out[i] = r_mirror, part
     return {"tiptilt": tt_out, "lateral": lp_out, "tiptilt_rotation": rot, "lateral_rotation": lrot}
+
+
+def add_product(z: np.ndarray, M: np.ndarray, r: np.ndarray) -> None:
+    """``z += M @ r`` in place, one pass over ``z``: BLAS ``dgemm`` with beta = 1 on the transposed (Fortran-order)
+    view when ``z`` is C-contiguous float64 (no (n_state, n_t) temporary), else numpy.
+
+    Parameters
+    ----------
+    z : ndarray, shape (n_state, n_t)
+    M : ndarray, shape (n_state, k)
+    r : ndarray, shape (k, n_t)
+    """
+    from scipy.linalg.blas import dgemm
+
+    if z.dtype == np.float64 and z.flags.c_contiguous and z.ndim == 2:
+        out = dgemm(1.0, np.ascontiguousarray(r, float).T, np.ascontiguousarray(M, float).T, beta=1.0, c=z.T,
+                    overwrite_c=True)
+        if np.shares_memory(out, z):
+            return
+        z[...] = out.T                                       # BLAS wrapper copied (not expected): still correct
+        return
+    z += M @ r
+

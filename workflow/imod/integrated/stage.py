@@ -168,6 +168,44 @@ def build_arms(*, telescopes: list[dict], telescope_names: list[str], stations: 
     return arms
 
 
+def _structure_inputs(arms: list[ArmModel], disturbances: xr.Dataset, n_pre: int) -> np.ndarray | list:
+    """Plant input histories (preroll + run) per arm: one (n_arm, n_in, n_pre + n_t) array when every structured
+    arm's plant has the same number of inputs (filled in one copy; arms without a plant get zero rows), else a
+    list with None for arms without a plant."""
+    plant_arms = [i for i, a in enumerate(arms) if a.plant is not None]
+    if not plant_arms:
+        return [None] * len(arms)
+    if "structure_wind_force" not in disturbances:
+        i = plant_arms[0]
+        raise ValueError(f"disturbances.nc: arm {i} ({arms[i].telescope}) has a structure plant but the file has no "
+                         "structure_wind_force (the disturbances rule needs the telescope's wind_load_cases)")
+    cases = [str(c) for c in disturbances["load_case"].values]
+    n_t = disturbances.sizes["time"]
+    src = {"wind": (disturbances["structure_wind_force"].values,
+                    disturbances["structure_wind_force_preroll"].values if n_pre else None),
+           "ground": (disturbances["structure_ground_acceleration"].values,
+                      disturbances["structure_ground_acceleration_preroll"].values if n_pre else None)}
+    n_in = {len(arms[i].plant["inputs"]) for i in plant_arms}
+    out = np.zeros((len(arms), n_in.pop(), n_pre + n_t)) if len(n_in) == 1 else [None] * len(arms)
+    for i in plant_arms:
+        names = arms[i].plant["inputs"]
+        u = out[i] if isinstance(out, np.ndarray) else np.empty((len(names), n_pre + n_t))
+        for k, name in enumerate(names):
+            if name.startswith("wind_"):
+                key, row = "wind", cases.index(name[5:])
+            elif name.startswith("ground_a"):
+                key, row = "ground", "xyz".index(name[-1])
+            else:
+                raise ValueError(f"plant input {name!r} of telescope {arms[i].telescope!r}: no disturbance drives it")
+            run, pre = src[key]
+            u[k, n_pre:] = run[i, row]
+            if n_pre:   # the samples before t = 0: the structure enters the run in its stationary response
+                u[k, :n_pre] = pre[i, row]
+        if not isinstance(out, np.ndarray):
+            out[i] = u
+    return out
+
+
 def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms: dict, control: dict,
                                  source: dict, atmosphere: dict, telescopes: list[dict], telescope_names: list[str],
                                  stations: list[str], transforms: dict | None = None,
@@ -191,31 +229,8 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     tilt = disturbances["tilt"].values
     zern = disturbances["zernike_opd"].values if "zernike_opd" in disturbances else None
     noll = [int(j) for j in disturbances["noll"].values] if zern is not None else None
-    inputs = []
-    for i, arm in enumerate(arms):
-        if arm.plant is None:
-            inputs.append(None)
-            continue
-        if "structure_wind_force" not in disturbances:
-            raise ValueError(f"disturbances.nc: arm {i} ({arm.telescope}) has a structure plant but the file has no "
-                             "structure_wind_force (the disturbances rule needs the telescope's wind_load_cases)")
-        cases = [str(c) for c in disturbances["load_case"].values]
-        pre = "structure_wind_force_preroll" in disturbances
-        wf = disturbances["structure_wind_force"].values[i]
-        ga = disturbances["structure_ground_acceleration"].values[i]
-        if pre:   # the samples before t = 0: the structure enters the run in its stationary response
-            wf = np.concatenate([disturbances["structure_wind_force_preroll"].values[i], wf], axis=1)
-            ga = np.concatenate([disturbances["structure_ground_acceleration_preroll"].values[i], ga], axis=1)
-        u = []
-        for name in arm.plant["inputs"]:
-            if name.startswith("wind_"):
-                u.append(wf[cases.index(name[5:])])
-            elif name.startswith("ground_a"):
-                u.append(ga["xyz".index(name[-1])])
-            else:
-                raise ValueError(f"plant input {name!r} of telescope {arm.telescope!r}: no disturbance drives it")
-        inputs.append(np.asarray(u))
     n_pre = disturbances.sizes.get("preroll", 0) if "structure_wind_force_preroll" in disturbances else 0
+    inputs = _structure_inputs(arms, disturbances, n_pre)
     labels = arms[0].state_labels
     z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre)
     has_struct = np.array([arm.plant is not None for arm in arms])
