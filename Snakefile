@@ -23,9 +23,13 @@ include: "workflow/rules/campaign.smk"
 rule all:
     default_target: True
     input:
-        expand("results/cases/{case}/vis2.oifits", case=CASES),
-        expand("results/cases/{case}/vinci.fits", case=CASES),
-        # with a campaign (--configfile config/campaigns/<name>.yaml): its report instead of the default one
-        CAMPAIGN_TARGETS if CAMPAIGN else "results/report/index.html",
-        # integrated-model cases (issue 6): their report page (block diagram, PSDs, coupling)
+        # cases with >= 2 arms: VINCI FITS and reduced visibilities (a single arm has no baseline)
+        expand("results/cases/{case}/vis2.oifits", case=PAIR_CASES),
+        expand("results/cases/{case}/vinci.fits", case=PAIR_CASES),
+        # with a campaign (--configfile config/campaigns/<name>.yaml): its report instead of the default one;
+        # the all-cases report only when there is a case with >= 2 arms
+        CAMPAIGN_TARGETS if CAMPAIGN else (["results/report/index.html"] if PAIR_CASES else []),
+        # integrated-model cases (issue 6): their report page (block diagram, PSDs, coupling); single-arm cases:
+        # closed_loop.nc and this page only
+        [f"results/cases/{c}/closed_loop.nc" for c in CASES if single_arm(CASES[c])],
         [f"results/cases/{c}/integrated_report.html" for c in CASES if is_integrated(CASES[c])],

@@ -217,10 +217,31 @@ def main():
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
     print(f"{args.arms} UT arms, {args.seconds} s at {fs:.0f} Hz ({n_t} steps), N = 37, BLAS threads {threads}")
 
+    # FLOP floor: dense reduced plant + folded output (44 beam states) per arm per step, + loop arithmetic
+    p = plants["UT"]
+    n, m = p.sizes["state"], p.sizes["input"]
+    q = len(build_arms(telescopes=[cfg["telescopes"]["UT"]], telescope_names=["UT"], stations=STATIONS[:1],
+                       plants=plants, loms=loms, transforms=transforms, control=cfg["control"], source=cfg["source"],
+                       atmosphere=cfg["atmosphere"])[0].state_labels)
+    flop_step = 2 * n * n + 2 * n * m + 2 * q * (n + m) + 2 * q * 2 + 40
+    flops = flop_step * args.arms * n_t
+
     ds, t_multi = run_ours(cfg, dist, plants, loms, transforms)
-    runs = [run_ours(cfg, dist, plants, loms, transforms) for _ in range(args.repeat)]
-    ds, t_multi = min(runs, key=lambda r: r[1])
-    t_med = float(np.median([r[1] for r in runs]))
+    # Each timed run is paired with a DGEMM-rate measurement just before it (the machine's speed drifts), so every
+    # run has its own floor; best and median of the ratios are printed. Only the fastest run's result is kept:
+    # holding every result would make each run write ~150 MB of never-used memory, and on a virtual machine the
+    # first write to guest memory that was never touched costs ~10x a normal write (measured here: 113 MB in
+    # 0.32 s vs 0.03 s), which times the hypervisor, not the model.
+    times, ratios, rates = [], [], []
+    for _ in range(args.repeat):
+        rates.append(dgemm_rate())
+        r = run_ours(cfg, dist, plants, loms, transforms)
+        times.append(r[1])
+        ratios.append(r[1] / (flops / rates[-1]))
+        if r[1] <= min(times):
+            ds, t_multi = r
+        del r
+    t_med = float(np.median(times))
     print(f"ours, multi-rate (TT/FSU 1 kHz): {t_multi:.3f} s (best of {args.repeat}; median {t_med:.3f} s)  "
           f"real-time factor {args.seconds / t_multi:.1f}; FT residual rms "
           f"{ds['residual_opd_rms'].values.max() * 1e9:.1f} nm")
@@ -235,23 +256,22 @@ def main():
     c["acquisition"] = False
     # the python-control model starts from rest: compare without the structure preroll
     dist1 = dist.drop_vars(["structure_wind_force_preroll", "structure_ground_acceleration_preroll"])
-    ours, t_ours = min((run_ours(single, dist1, plants, loms, transforms, noise=False)
-                        for _ in range(args.repeat)), key=lambda r: r[1])
+    ours, t_ours = None, np.inf
+    for _ in range(args.repeat):
+        r = run_ours(single, dist1, plants, loms, transforms, noise=False)
+        if r[1] < t_ours:
+            ours, t_ours = r
+        del r
     print(f"ours, single-rate (all 4 kHz):    {t_ours:.3f} s  real-time factor {args.seconds / t_ours:.1f}; "
           f"FT residual rms {ours['residual_opd_rms'].values.max() * 1e9:.1f} nm")
 
-    # FLOP floor: dense reduced plant + folded output (44 beam states) per arm per step, + loop arithmetic
-    p = plants["UT"]
-    n, m = p.sizes["state"], p.sizes["input"]
-    q = ours.sizes["beam_state"]
-    flop_step = 2 * n * n + 2 * n * m + 2 * q * (n + m) + 2 * q * 2 + 40
-    flops = flop_step * args.arms * n_t
-    rate = dgemm_rate()
+    rate = float(np.median(rates))
     floor = flops / rate
     print(f"FLOP floor: {flop_step} flop/arm/step x {args.arms} arms x {n_t} steps = {flops:.3e} flop; DGEMM "
-          f"{rate / 1e9:.1f} GFLOP/s (all cores) -> floor {floor:.3f} s; ours single-rate / floor = "
-          f"{t_ours / floor:.2f}, multi-rate / floor = {t_multi:.3f}/{floor:.3f} = {t_multi / floor:.2f} (target "
-          f"<= 3; median run {t_med / floor:.2f})")
+          f"{min(rates) / 1e9:.1f}-{max(rates) / 1e9:.1f} GFLOP/s (all cores, measured before each run) -> floor "
+          f"{flops / max(rates):.3f}-{flops / min(rates):.3f} s")
+    print(f"  ours multi-rate / floor (per run): best {min(ratios):.2f}, median {np.median(ratios):.2f} (target <= 3; "
+          f"all: {' '.join(f'{r:.2f}' for r in ratios)}); single-rate / median floor {t_ours / floor:.2f}")
     rate1 = dgemm_rate_one_core()
     print(f"  at the one-core DGEMM peak {rate1 / 1e9:.1f} GFLOP/s: floor {flops / rate1:.3f} s; multi-rate / floor "
           f"= {t_multi / (flops / rate1):.2f} (the loops' recursions are serial, only the structure GEMMs use 2 cores)")

@@ -2,7 +2,8 @@
 results/telescopes/UT/structure/plant_reduced.nc` plus the UT-pair integrated cases on config/config.yaml in a
 temporary directory (≈ 100-120 s on 2 cores), then the issues' "must show" facts: on the UT plant H∞ error ≤
 2Σσ_truncated, wind-driven output rms within 2 %, 48 mirror outputs, labels, figures (issue 3); on the UT pair the
-loops reject what they should, the phase-screen modes have Noll's size, the pupil fields feed VINCI (issue 6)."""
+loops reject what they should, the phase-screen modes have Noll's size, the pupil fields feed VINCI (issue 6); a
+single-arm UT case (U1 alone, same plant) runs the per-arm subsystem without fringe tracking or VINCI."""
 
 import json
 import shutil
@@ -20,15 +21,23 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.pipeline
 TARGET = "results/telescopes/UT/structure/plant_reduced.nc"
 INTEGRATED = ["results/cases/ut_pair/integrated_report.html", "results/cases/ut_pair_tiptilt_off/vinci.nc"]
+# a single-arm case (U1 alone, same UT plant and LOM): the per-arm subsystem only, no fringe tracking / VINCI
+SINGLE = {"ut_single": {"array": {"arms": [{"station": "U1", "telescope": "UT"}]}}}
 
 
 @pytest.fixture(scope="module")
 def ut(tmp_path_factory):
+    import yaml
+
     wd = tmp_path_factory.mktemp("structure")
     shutil.copytree(ROOT / "config", wd / "config")
     shutil.copytree(ROOT / "data", wd / "data")
+    cfg = yaml.safe_load((wd / "config/config.yaml").read_text())
+    cfg["cases"].update(SINGLE)
+    (wd / "config/config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     cmd = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(wd),
-           "--configfile", str(wd / "config/config.yaml"), "--cores", "2", TARGET, *INTEGRATED]
+           "--configfile", str(wd / "config/config.yaml"), "--cores", "2", TARGET, *INTEGRATED,
+           "results/cases/ut_single/integrated_report.html"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=wd)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return wd / "results/telescopes/UT/structure"
@@ -130,6 +139,25 @@ def test_integrated_ut_pair_coupling_with_and_without_tiptilt(ut):
     assert np.all(on.mean(axis=0) < 0.3)                      # K band, D/r0 = 7.3, no AO: far below 0.8145
     html = (ut.parents[2] / "cases/ut_pair/integrated_report.html").read_text()
     assert html.count("data:image/png;base64,") >= 5
+
+
+def test_single_arm_ut_case_runs_the_per_arm_subsystem(ut):
+    """U1 alone: closed_loop.nc with one arm and no baseline (no fringe tracking), fast tip/tilt reduces the image
+    motion > 5x per axis, the wiring has no fringe sensor, the report page exists; no VINCI artefact."""
+    from imod.integrated.report import model_from_dict
+
+    cl = _case(ut, "ut_single", "closed_loop.nc")
+    assert cl.attrs["model"] == "integrated" and cl.sizes["arm"] == 1 and "baseline" not in cl.dims
+    assert cl.attrs["fringe_tracking"] == 0 and cl.attrs["arm0_structure"] == 1
+    o, c = cl["image_open_loop"].values.std(axis=-1), cl["image_closed_loop"].values.std(axis=-1)
+    assert np.all(c < 0.2 * o)
+    model = model_from_dict(json.loads(cl.attrs["block_model"]))
+    model.check()
+    assert "arm0.structure" in model.blocks and "fringe_sensor" not in model.blocks
+    case_dir = ut.parents[2] / "cases/ut_single"
+    html = (case_dir / "integrated_report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 4 and "Single arm" in html
+    assert not (case_dir / "vinci.nc").exists()
 
 
 def test_tiptilt_gain_reruns_only_the_integrated_case_it_changes(ut):

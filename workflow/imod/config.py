@@ -151,8 +151,28 @@ def load_station_table(path: str | os.PathLike) -> dict[str, dict[str, float]]:
     return table
 
 
+def is_integrated(cfg: dict) -> bool:
+    """Whether a case runs the integrated model (:mod:`imod.integrated`).
+
+    ``control.model``: ``"integrated"``; ``"piston"``: no; ``"auto"`` (default): an arm's telescope type has a
+    ``structure`` section. Arms whose telescope type is not defined under ``telescopes`` count as without structure
+    (:func:`semantic_checks` reports them).
+    """
+    model = cfg["control"].get("model", "auto")
+    if model == "auto":
+        return any((cfg["telescopes"].get(a["telescope"]) or {}).get("structure") for a in cfg["array"]["arms"])
+    return model == "integrated"
+
+
 def semantic_checks(cfg: dict, *, prefix: str, root: str | os.PathLike = ".") -> None:
-    """Checks beyond the schema: stations exist, telescope types defined, rates are consistent."""
+    """Checks beyond the schema: stations exist, telescope types defined, rates are consistent.
+
+    A single-arm case (``array.arms`` of length 1) is the per-arm subsystem of the integrated model (structure,
+    optics, tip/tilt, lateral pupil; no fringe tracking, VINCI, FITS or DRS): it must run the integrated model, and
+    the keys naming an arm of a pair or of the fringe tracker (``control.reference_arm``,
+    ``control.scan_modulation.arm``, ``vinci.beam1_arm``, ``vinci.beam2_arm``, ``vinci.modulation_arm``) do not
+    apply to it and are not checked.
+    """
     problems = []
     stations = load_station_table(Path(root) / cfg["array"]["station_table"])
     arms = cfg["array"]["arms"]
@@ -168,20 +188,30 @@ def semantic_checks(cfg: dict, *, prefix: str, root: str | os.PathLike = ".") ->
     names = [a["station"] for a in arms]
     if len(set(names)) != len(names):
         problems.append(f"config key '{prefix}array.arms': a station is used twice: {names}")
-    ref = cfg["control"]["reference_arm"]
-    if ref >= len(arms):
-        problems.append(f"config key '{prefix}control.reference_arm' = {ref}: must be < number of arms "
-                        f"({len(arms)})")
-    mod = cfg["vinci"]["modulation_arm"]
-    if mod >= len(arms):
-        problems.append(f"config key '{prefix}vinci.modulation_arm' = {mod}: must be < number of arms")
-    sm = cfg["control"].get("scan_modulation") or {}
-    if sm.get("arm", 0) >= len(arms):
-        problems.append(f"config key '{prefix}control.scan_modulation.arm' = {sm['arm']}: must be < number of arms "
-                        f"({len(arms)})")
-    for key in ("beam1_arm", "beam2_arm"):
-        if cfg["vinci"][key] >= len(arms):
-            problems.append(f"config key '{prefix}vinci.{key}' = {cfg['vinci'][key]}: must be < number of arms")
+    if len(arms) == 1:
+        # one arm: the per-arm subsystem of the integrated model only (no baseline: no fringe tracking, VINCI, DRS)
+        if not is_integrated(cfg):
+            model = cfg["control"].get("model", "auto")
+            problems.append(
+                f"config key '{prefix}array.arms' = {arms}: a single arm runs only the integrated model (structure, "
+                f"optics, tip/tilt, lateral pupil of one telescope); expected control.model 'integrated', or 'auto' "
+                f"with a telescope type that has a 'structure' section (got control.model = {model!r}), or at least "
+                "2 arms for the piston fringe-tracking model, VINCI and the DRS")
+    else:
+        ref = cfg["control"]["reference_arm"]
+        if ref >= len(arms):
+            problems.append(f"config key '{prefix}control.reference_arm' = {ref}: must be < number of arms "
+                            f"({len(arms)})")
+        mod = cfg["vinci"]["modulation_arm"]
+        if mod >= len(arms):
+            problems.append(f"config key '{prefix}vinci.modulation_arm' = {mod}: must be < number of arms")
+        sm = cfg["control"].get("scan_modulation") or {}
+        if sm.get("arm", 0) >= len(arms):
+            problems.append(f"config key '{prefix}control.scan_modulation.arm' = {sm['arm']}: must be < number of "
+                            f"arms ({len(arms)})")
+        for key in ("beam1_arm", "beam2_arm"):
+            if cfg["vinci"][key] >= len(arms):
+                problems.append(f"config key '{prefix}vinci.{key}' = {cfg['vinci'][key]}: must be < number of arms")
     sim = cfg["control"]["simulation_rate_hz"]
     frame = cfg["vinci"]["frame_rate_hz"]
     fsu = cfg["control"]["fringe_sensor"]["sample_rate_hz"]

@@ -93,7 +93,7 @@ def baseline_geometry(station_enu_m: np.ndarray, ra_deg: float, dec_deg: float, 
     e_sky /= np.linalg.norm(e_sky, axis=1, keepdims=True)
     n_sky = np.cross(s, e_sky)
     pairs = [(i, j) for i in range(len(r)) for j in range(i + 1, len(r))]
-    b = np.array([r[j] - r[i] for i, j in pairs])  # (n_pair, 3)
+    b = np.array([r[j] - r[i] for i, j in pairs], dtype=float).reshape(-1, 3)  # (n_pair, 3); (0, 3) for one arm
     u_m = b @ e_sky.T
     v_m = b @ n_sky.T
     return {

@@ -26,9 +26,11 @@ def geometry_stage(station_table: str, *, array: dict, source: dict, observation
     table = load_station_table(station_table)
     stations = [a["station"] for a in array["arms"]]
     enu = np.array([[table[s]["E_m"], table[s]["N_m"], table[s]["U_m"]] for s in stations])
-    return geometry_dataset(stations=stations, station_enu_m=enu, ra_deg=source["ra_deg"],
-                            dec_deg=source["dec_deg"], date_obs=observation["date_obs"], duration_s=duration_s,
-                            latitude_deg=array["latitude_deg"], longitude_deg=array["longitude_deg"])
+    ds = geometry_dataset(stations=stations, station_enu_m=enu, ra_deg=source["ra_deg"],
+                          dec_deg=source["dec_deg"], date_obs=observation["date_obs"], duration_s=duration_s,
+                          latitude_deg=array["latitude_deg"], longitude_deg=array["longitude_deg"])
+    # a single arm has no baseline: its (empty) baseline variables are left out
+    return ds.drop_dims("baseline") if len(stations) == 1 else ds
 
 
 def optics_prescription(telescope: dict) -> str:
@@ -454,6 +456,9 @@ def run_case(cfg: dict, *, root: str = ".") -> dict[str, xr.Dataset]:
     v = cfg["vinci"]
     duration = cfg["control"]["warmup_s"] + v["n_scans"] * v["frames_per_scan"] / v["frame_rate_hz"]
     arms = cfg["array"]["arms"]
+    if len(arms) < 2:
+        raise ValueError(f"run_case: array.arms has {len(arms)} arm; the piston model and VINCI need >= 2 arms (a "
+                         "single-arm case runs only the integrated model: closed_loop.nc, integrated_report.html)")
     tels = [cfg["telescopes"][a["telescope"]] for a in arms]
     geo = geometry_stage(str(Path(root) / cfg["array"]["station_table"]), array=cfg["array"], source=cfg["source"],
                          observation=cfg["observation"], duration_s=duration)

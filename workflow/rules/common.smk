@@ -4,7 +4,7 @@ import os
 import yaml
 
 from imod.campaign import expand_campaign
-from imod.config import ConfigError, resolve_cases
+from imod.config import ConfigError, is_integrated, resolve_cases
 from imod.provenance import source_digest
 
 
@@ -28,6 +28,15 @@ try:
         CASES = resolve_cases(config, SCHEMA, root=".")
 except ConfigError as _err:
     raise WorkflowError(str(_err))
+
+# A single-arm case (array.arms of length 1, integrated model only) has no baseline: it produces closed_loop.nc and
+# integrated_report.html, no vinci.nc / vinci.fits / drs.nc / vis2.oifits, and is not part of the all-cases report.
+# PAIR_CASES: the cases with >= 2 arms (everything downstream of the fringe tracker).
+PAIR_CASES = {c: cfg for c, cfg in CASES.items() if len(cfg["array"]["arms"]) >= 2}
+if CAMPAIGN is not None and len(PAIR_CASES) < len(CASES):
+    raise WorkflowError(f"campaign {CAMPAIGN.name!r}: the cases {sorted(set(CASES) - set(PAIR_CASES))} have a single "
+                        "arm (config key 'array.arms'); a campaign aggregates VINCI and DRS results, which need at "
+                        "least 2 arms per case")
 
 
 wildcard_constraints:
@@ -90,12 +99,17 @@ def disturbance_params(wildcards):
     return out
 
 
-def is_integrated(cfg):
-    """The case runs the integrated model (imod.integrated): control.model, 'auto' = an arm has a structure."""
-    model = cfg["control"].get("model", "auto")
-    if model == "auto":
-        return any(cfg["telescopes"][a["telescope"]].get("structure") for a in cfg["array"]["arms"])
-    return model == "integrated"
+def single_arm(cfg):
+    """The case has one arm (no baseline: no fringe tracking, VINCI, FITS or DRS)."""
+    return len(cfg["array"]["arms"]) == 1
+
+
+def _require_pair(wildcards, what):
+    """Stop planning with a clear message when a stage that needs a pair of arms is asked for a single-arm case."""
+    if single_arm(case_cfg(wildcards)):
+        raise WorkflowError(f"case {wildcards.case!r} has a single arm (config key 'cases.{wildcards.case}.array.arms'):"
+                            f" {what} needs at least 2 arms; a single-arm case produces only closed_loop.nc and "
+                            "integrated_report.html")
 
 
 def integrated_types(cfg):
@@ -138,6 +152,7 @@ def closed_loop_inputs(wildcards):
 
 
 def vinci_params(wildcards):
+    _require_pair(wildcards, "VINCI (vinci.nc)")
     cfg = case_cfg(wildcards)
     arms = cfg["array"]["arms"]
     return {
@@ -149,6 +164,7 @@ def vinci_params(wildcards):
 
 
 def fits_params(wildcards):
+    _require_pair(wildcards, "the VINCI FITS file (vinci.fits)")
     cfg = case_cfg(wildcards)
     return {
         "source": cfg["source"],
@@ -165,7 +181,25 @@ def fits_params(wildcards):
 
 
 def drs_params(wildcards):
+    _require_pair(wildcards, "the DRS (drs.nc, vis2.oifits)")
     return case_cfg(wildcards)["drs"]
+
+
+def report_pair_cases(wildcards):
+    """No input file; stops planning of the all-cases report when no case has >= 2 arms (nothing to compare)."""
+    if not PAIR_CASES:
+        raise WorkflowError("results/report/index.html: every case has a single arm (config key 'array.arms'); the "
+                            "all-cases report compares VINCI/DRS results and needs a case with >= 2 arms (single-arm "
+                            "cases: results/cases/<case>/integrated_report.html)")
+    return []
+
+
+def integrated_report_inputs(wildcards):
+    """closed_loop.nc, plus vinci.nc (coupling figure) for a case with >= 2 arms."""
+    out = {"closed_loop": f"results/cases/{wildcards.case}/closed_loop.nc"}
+    if not single_arm(case_cfg(wildcards)):
+        out["vinci"] = f"results/cases/{wildcards.case}/vinci.nc"
+    return out
 
 
 # --- DRS (workflow/rules/drs.smk): calibrator inputs, users' observation files, visibility reports
@@ -212,7 +246,8 @@ def drs_report_params(wildcards):
 
 
 def pupil_fields(wildcards):
-    """Pupil-field artefacts of the telescope type of each arm (in arm order)."""
+    """Pupil-field artefacts of the telescope type of each arm (in arm order; input of rule vinci)."""
+    _require_pair(wildcards, "VINCI (vinci.nc)")
     cfg = case_cfg(wildcards)
     return [
         f"results/telescopes/{a['telescope']}/optics/pupil_field.nc" for a in cfg["array"]["arms"]

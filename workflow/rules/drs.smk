@@ -88,4 +88,4 @@ rule drs_report:
 rule drs_reports:
     # not a default target: `snakemake drs_reports` builds the visibility report of every case
     input:
-        expand("results/cases/{case}/drs_report.html", case=CASES),
+        expand("results/cases/{case}/drs_report.html", case=PAIR_CASES),

@@ -1,20 +1,22 @@
+# the all-cases report covers the cases with >= 2 arms (PAIR_CASES): a single-arm case has no VINCI/DRS results
 rule report:
     input:
-        vinci=expand("results/cases/{case}/vinci.nc", case=CASES),
-        closed_loop=expand("results/cases/{case}/closed_loop.nc", case=CASES),
-        drs=expand("results/cases/{case}/drs.nc", case=CASES),
-        disturbances=expand("results/cases/{case}/disturbances.nc", case=CASES),
-        drs_reports=expand("results/cases/{case}/drs_report.html", case=CASES),
+        vinci=expand("results/cases/{case}/vinci.nc", case=PAIR_CASES),
+        closed_loop=expand("results/cases/{case}/closed_loop.nc", case=PAIR_CASES),
+        drs=expand("results/cases/{case}/drs.nc", case=PAIR_CASES),
+        disturbances=expand("results/cases/{case}/disturbances.nc", case=PAIR_CASES),
+        drs_reports=expand("results/cases/{case}/drs_report.html", case=PAIR_CASES),
         pupil_figures=expand(
             "results/telescopes/{telescope}/optics/pupil_field.png",
-            telescope=sorted({a["telescope"] for c in CASES.values() for a in c["array"]["arms"]}),
+            telescope=sorted({a["telescope"] for c in PAIR_CASES.values() for a in c["array"]["arms"]}),
         ),
+        pair_cases=report_pair_cases,
     output:
         html="results/report/index.html",
         summary="results/report/summary.json",
     params:
         report=report_params(),
-        cases=list(CASES),
+        cases=list(PAIR_CASES),
         code=source_digest(["report"]),
     log:
         "results/logs/report/report.log",
@@ -31,8 +33,8 @@ rule report:
 
 rule integrated_report:
     input:
-        closed_loop="results/cases/{case}/closed_loop.nc",
-        vinci="results/cases/{case}/vinci.nc",
+        # closed_loop.nc, and vinci.nc for a case with >= 2 arms (a single arm has no VINCI)
+        unpack(integrated_report_inputs),
     output:
         html="results/cases/{case}/integrated_report.html",
     params:

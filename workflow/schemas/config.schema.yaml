@@ -201,9 +201,14 @@ properties:
                    description: "platform altitude [m]"}
       arms:
         type: array
-        minItems: 2
+        minItems: 1
         maxItems: 8
-        description: interferometer arms (up to eight), each a station and a telescope type
+        description: >-
+          interferometer arms (one to eight), each a station and a telescope type; two or more arms form
+          baselines (fringe tracking, VINCI, FITS, DRS); a single arm runs only the per-arm subsystem of the
+          integrated model (structure, optics, fast tip/tilt, lateral pupil of one telescope: closed_loop.nc and
+          integrated_report.html, no fringe tracking, VINCI, FITS or DRS) and needs control.model integrated (or
+          auto with a telescope type that has a structure)
         items:
           type: object
           additionalProperties: false

@@ -1,5 +1,6 @@
 """Report page of an integrated-model case: block diagram, OPD and tilt PSDs with and without each loop, cumulative
-rms, measured vs predicted rejection, coupling efficiency over time, rms budget of the beam state."""
+rms, measured vs predicted rejection, coupling efficiency over time, rms budget of the beam state. A single-arm case
+(no baseline, no VINCI) shows the arm piston PSD / cumulative rms instead of the OPD residuals and no coupling."""
 
 from __future__ import annotations
 
@@ -73,6 +74,27 @@ def opd_figure(cl) -> str:
     ax[1].set_ylabel("cumulative OPD rms above f [nm]")
     ax[1].set_yscale("log")
     fig.suptitle("OPD with and without the loops")
+    return _png(fig)
+
+
+def piston_figure(cl) -> str:
+    """PSD and reverse-cumulative rms of each arm's piston Z1 [m], all loops open vs tip/tilt + pupil loops closed
+    (single-arm case: no baseline, so the arm piston stands in for the OPD residuals)."""
+    fs = float(cl.attrs["simulation_rate_hz"])
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for i in range(cl.sizes["arm"]):
+        for key, lab, ls in (("piston_open_loop", "all loops open", "-"),
+                             ("piston_opd", "tip/tilt + pupil loops closed (no FT)", "--")):
+            f, p = _psd(cl[key].values[i], fs)
+            ax[0].loglog(f[1:], p[1:], ls, lw=1, label=f"arm {i} {lab}")
+            ax[1].semilogx(f[1:], 1e9 * _cumulative_rms(f, p)[1:], ls, lw=1, label=f"arm {i} {lab}")
+    ax[0].set_xlabel("frequency [Hz]")
+    ax[0].set_ylabel("piston Z1 PSD [m$^2$/Hz]")
+    ax[0].legend(fontsize=7)
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[1].set_ylabel("cumulative piston rms above f [nm]")
+    ax[1].set_yscale("log")
+    fig.suptitle("Arm piston (atmosphere + wind + seismic + loop cross-coupling), no fringe tracking")
     return _png(fig)
 
 
@@ -157,17 +179,72 @@ def budget_table(cl) -> str:
             + "".join(rows) + "</table>")
 
 
-def build_integrated_report(cl, vinci, html_path: str, *, case: str) -> None:
-    """Write the self-contained HTML page of one integrated case."""
-    model = model_from_dict(json.loads(cl.attrs["block_model"]))
+def _diagram(cl, case: str) -> str:
+    """Block diagram of the stored wiring as a PNG data URI."""
+    import base64
+
     from imod.integrated.diagram import draw_block_diagram
 
+    model = model_from_dict(json.loads(cl.attrs["block_model"]))
     with tempfile.TemporaryDirectory() as tmp:
         png = Path(tmp) / "diagram.png"
         draw_block_diagram(model, str(png), title=f"integrated model, case {case}")
-        import base64
-        diagram = "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode()
-    figs = [("Assembled model (ports: size @ rate, unit; checked before the run)", diagram),
+        return "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode()
+
+
+def _page(case: str, summary: str, figs: list[tuple[str, str]], cl, note: str = "") -> str:
+    body = "".join(f"<h2>{html.escape(t)}</h2><img src='{src}' style='max-width:100%'>" for t, src in figs)
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>integrated model: {html.escape(case)}</title>"
+            "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
+            "td,th{border:1px solid #999;padding:2px 6px;font-size:12px}</style></head><body>"
+            f"<h1>Integrated model, case {html.escape(case)}</h1><p>{summary}</p>{note}"
+            f"{body}<h2>Beam-state rms budget</h2>{budget_table(cl)}</body></html>")
+
+
+def _single_arm_page(cl, case: str) -> str:
+    """Report of a single-arm case: the per-arm subsystem (no baseline, no fringe tracking, no VINCI)."""
+    figs = [("Assembled model (ports: size @ rate, unit; checked before the run)", _diagram(cl, case)),
+            ("Arm piston", piston_figure(cl)), ("Tip/tilt", tilt_figure(cl))]
+    rej = rejection_figure(cl)
+    if rej:
+        figs.append(("Fast tip/tilt loop: simulated rejection vs 1/(1+L)", rej))
+    res = []
+    for i in range(cl.sizes["arm"]):
+        line = (f"arm {i} ({html.escape(str(cl.attrs.get(f'arm{i}_telescope', '?')))}): piston rms "
+                f"{cl['piston_open_loop'].values[i].std() * 1e9:.1f} nm open, "
+                f"{cl['piston_opd'].values[i].std() * 1e9:.1f} nm with the tip/tilt and pupil loops")
+        o, c = cl["image_open_loop"].values[i].std(axis=-1), cl["image_closed_loop"].values[i].std(axis=-1)
+        if int(cl.attrs.get(f"arm{i}_tiptilt", 0)) and np.all(c > 0):
+            line += f"; image motion reduced {o[0] / c[0]:.1f}x (x), {o[1] / c[1]:.1f}x (y) by fast tip/tilt"
+        res.append(line)
+    note = ("<p><b>Single arm:</b> no baseline, so no fringe tracking (no fringe sensor, OPD controller or "
+            "delay-line correction), no VINCI, FITS or DRS; hence no OPD-residual or fibre-coupling figure "
+            "(coupling needs VINCI). Shown: the per-arm subsystem (structure, optics, fast tip/tilt, lateral "
+            "pupil).</p>")
+    return _page(case, "; ".join(res) + ". Fringe tracking: not applicable (single arm).", figs, cl, note)
+
+
+def build_integrated_report(cl, vinci, html_path: str, *, case: str) -> None:
+    """Write the self-contained HTML page of one integrated case.
+
+    Parameters
+    ----------
+    cl : xarray.Dataset
+        The case's ``closed_loop.nc``.
+    vinci : xarray.Dataset or None
+        The case's ``vinci.nc`` (two or more arms); ``None`` for a single-arm case (no baseline: the page shows the
+        arm piston instead of the OPD residuals and states that there is no coupling figure without VINCI).
+    html_path : str
+        Output page.
+    case : str
+        Case name (title).
+    """
+    if cl.sizes["arm"] == 1:
+        _atomic_write_text(html_path, _single_arm_page(cl, case))
+        return
+    if vinci is None:
+        raise ValueError(f"case {case!r}: {cl.sizes['arm']} arms need their vinci.nc for the coupling figure")
+    figs = [("Assembled model (ports: size @ rate, unit; checked before the run)", _diagram(cl, case)),
             ("Optical path difference", opd_figure(cl)), ("Tip/tilt", tilt_figure(cl))]
     rej = rejection_figure(cl)
     if rej:
@@ -175,11 +252,6 @@ def build_integrated_report(cl, vinci, html_path: str, *, case: str) -> None:
     figs.append(("Fibre coupling efficiency over time (time-dependent pupil fields)", coupling_figure(vinci)))
     res = [f"baseline ({int(a)}, ref): residual OPD rms {r * 1e9:.1f} nm"
            for a, r in zip(cl["baseline_arm"].values, cl["residual_opd_rms"].values, strict=True)]
-    body = "".join(f"<h2>{html.escape(t)}</h2><img src='{src}' style='max-width:100%'>" for t, src in figs)
-    text = (f"<!doctype html><html><head><meta charset='utf-8'><title>integrated model: {html.escape(case)}</title>"
-            "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #999;padding:2px 6px;font-size:12px}</style></head><body>"
-            f"<h1>Integrated model, case {html.escape(case)}</h1><p>{'; '.join(res)}. "
-            f"Fringe tracking {'on' if int(cl.attrs.get('fringe_tracking', 0)) else 'off'}.</p>"
-            f"{body}<h2>Beam-state rms budget</h2>{budget_table(cl)}</body></html>")
-    _atomic_write_text(html_path, text)
+    summary = (f"{'; '.join(res)}. "
+               f"Fringe tracking {'on' if int(cl.attrs.get('fringe_tracking', 0)) else 'off'}.")
+    _atomic_write_text(html_path, _page(case, summary, figs, cl))

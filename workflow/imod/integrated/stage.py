@@ -214,7 +214,11 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
 
     Returns the :func:`imod.control.loop.simulate_fringe_tracking` dataset (piston = the arms' total Z1) plus
     ``beam_state`` (arm, beam_state, time) closed-loop, ``beam_state_open_loop_rms``, image motion open/closed,
-    tip/tilt commands and mirror rotations, pupil shift; attrs describe every loop.
+    tip/tilt commands and mirror rotations, pupil shift; attrs describe every loop. With a single arm there is
+    no baseline: fringe tracking (and scan modulation) is not simulated, the piston part is
+    :func:`single_arm_piston_dataset` (``fringe_tracking`` = 0, ``delay_line_opd`` = 0, no ``baseline``
+    dimension, no ``reference_arm`` attr) and everything else is computed as for several arms (the arms are
+    independent apart from fringe tracking, which does not feed back into the beam state).
     """
     from imod.control.loop import simulate_fringe_tracking
     from imod.integrated.wiring import block_model
@@ -246,22 +250,27 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     rng = np.random.default_rng(control["seed"])
     loops = simulate_arm_loops(arms, z, np.random.default_rng(control["seed"] + 1))
     z_cl = z
-    # fringe tracking across arms on the total piston (incl. structure and tip/tilt cross-coupling)
-    from imod.stages import fringe_sensor
+    if len(arms) == 1:
+        # one arm: no baseline, so no fringe sensor, OPD controller or delay-line correction (and no scan
+        # modulation, which feeds VINCI); the arm-level variables of the fringe-tracking dataset, DL at rest
+        ds = single_arm_piston_dataset(z_cl[:, iz1], sample_rate_hz=rate)
+    else:
+        # fringe tracking across arms on the total piston (incl. structure and tip/tilt cross-coupling)
+        from imod.stages import fringe_sensor
 
-    sensor = fringe_sensor(control["fringe_sensor"], magnitude_h=source["magnitude_h"], telescopes=telescopes,
-                           noise=fringe_sensor_noise)
-    dl, ctl = control["delay_line"], control["controller"]
-    ds = simulate_fringe_tracking(
-        z_cl[:, iz1], sample_rate_hz=rate, fringe_tracking=control["fringe_tracking"],
-        reference_arm=control["reference_arm"], sensor=sensor, kind=ctl["kind"], integral_gain=ctl["integral_gain"],
-        proportional_gain=ctl["proportional_gain"], piezo_frequency_hz=dl["piezo_frequency_hz"],
-        piezo_damping=dl["piezo_damping"], carriage_bandwidth_hz=dl["carriage_bandwidth_hz"],
-        acquisition=control["acquisition"], rng=rng)
-    from imod.stages import with_scan_modulation
+        sensor = fringe_sensor(control["fringe_sensor"], magnitude_h=source["magnitude_h"], telescopes=telescopes,
+                               noise=fringe_sensor_noise)
+        dl, ctl = control["delay_line"], control["controller"]
+        ds = simulate_fringe_tracking(
+            z_cl[:, iz1], sample_rate_hz=rate, fringe_tracking=control["fringe_tracking"],
+            reference_arm=control["reference_arm"], sensor=sensor, kind=ctl["kind"],
+            integral_gain=ctl["integral_gain"], proportional_gain=ctl["proportional_gain"],
+            piezo_frequency_hz=dl["piezo_frequency_hz"], piezo_damping=dl["piezo_damping"],
+            carriage_bandwidth_hz=dl["carriage_bandwidth_hz"], acquisition=control["acquisition"], rng=rng)
+        from imod.stages import with_scan_modulation
 
-    ds = with_scan_modulation(ds, control)
-    ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
+        ds = with_scan_modulation(ds, control)
+        ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
     ds.attrs["model"] = "integrated"
     ds = ds.assign_coords(beam_state=("beam_state", np.array(labels, dtype=object)),
                           axis2=("axis2", np.array(["x", "y"], dtype=object)))
@@ -308,8 +317,50 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
                                                         if arm.lateral_columns is not None
                                                         else "ideal pupil shift (no M10 in the train's LOM)")
     ds.attrs["block_model"] = json.dumps(model.to_dict(), sort_keys=True)
-    ds.attrs["reference_arm"] = int(control["reference_arm"])
+    if len(arms) > 1:                               # one arm: no star topology, control.reference_arm does not apply
+        ds.attrs["reference_arm"] = int(control["reference_arm"])
     return ds
+
+
+#: closed_loop.nc attr ``fringe_tracking_note`` of a single-arm case
+SINGLE_ARM_NOTE = ("single arm: no baseline, so no fringe tracking (fringe sensor, OPD controller, delay-line "
+                   "correction) and no VINCI/FITS/DRS; delay_line_opd = 0, path_opd = piston_opd")
+
+
+def single_arm_piston_dataset(piston_m: np.ndarray, *, sample_rate_hz: float,
+                              start_time_s: float = 0.0) -> xr.Dataset:
+    """Arm-level piston variables of a single-arm integrated case, in place of the fringe-tracking dataset.
+
+    Parameters
+    ----------
+    piston_m : array_like, shape (1, n_time)
+        Total piston Z1 of the arm at the simulation rate [m] (atmosphere + structure + loop cross-coupling).
+    sample_rate_hz : float
+        Simulation rate [Hz].
+    start_time_s : float
+        Time of the first sample [s].
+
+    Returns
+    -------
+    xarray.Dataset
+        Coordinates ``time`` (n_time) [s] and ``arm`` (1), as :func:`imod.control.loop.simulate_fringe_tracking`;
+        variables (arm, time) [m]: ``piston_opd`` (the input), ``delay_line_opd`` (zeros: no fringe tracking),
+        ``path_opd`` = ``piston_opd``. No ``baseline`` dimension. Attributes ``simulation_rate_hz``,
+        ``fringe_tracking`` = 0, ``fringe_tracking_note`` (why: :data:`SINGLE_ARM_NOTE`).
+    """
+    p = np.asarray(piston_m, float)
+    if p.ndim != 2 or p.shape[0] != 1:
+        raise ValueError(f"piston_m: expected shape (1, n_time) for a single arm, got {p.shape}")
+    fs = float(sample_rate_hz)
+    t = float(start_time_s) + np.arange(p.shape[1]) / fs
+    coords = {"time": var(t, "time", "s", "time"),
+              "arm": var(np.arange(1), "arm", "1", "interferometer arm index (0-based)")}
+    data = {"piston_opd": var(p, ("arm", "time"), "m", "piston OPD p_i of each arm (input)"),
+            "delay_line_opd": var(np.zeros_like(p), ("arm", "time"), "m",
+                                  "delay-line OPD correction d_i (none: single arm, no fringe tracking)"),
+            "path_opd": var(p.copy(), ("arm", "time"), "m", "total optical-path excess L_i = p_i + d_i")}
+    return xr.Dataset(data_vars=data, coords=coords,
+                      attrs={"simulation_rate_hz": fs, "fringe_tracking": 0, "fringe_tracking_note": SINGLE_ARM_NOTE})
 
 
 def structure_transforms(loms: dict, plants: dict, telescopes: dict, *, root: str = ".") -> dict:

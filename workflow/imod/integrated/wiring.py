@@ -21,7 +21,9 @@ def block_model(arms: list, *, control: dict, n_zernike_ho: int = 34) -> Model:
     """Block model of the assembled system for the given :class:`imod.integrated.model.ArmModel` list.
 
     ``n_zernike_ho``: number of higher-order atmospheric Zernike modes (Z4..ZN: N - 3). Per arm the 7 + (3 + N_ho)
-    disturbance inputs of the paper (4 wind load cases, 3 ground accelerations, piston + tip/tilt, Z4..ZN)."""
+    disturbance inputs of the paper (4 wind load cases, 3 ground accelerations, piston + tip/tilt, Z4..ZN). With one
+    arm there is no baseline: the delay line, fringe sensor and OPD controller blocks are left out (the arm's optics
+    feed ``closed_loop_nc`` directly)."""
     fb = float(control["simulation_rate_hz"])
     f_fsu = float(control["fringe_sensor"]["sample_rate_hz"])
     m = Model()
@@ -103,9 +105,16 @@ def block_model(arms: list, *, control: dict, n_zernike_ho: int = 34) -> Model:
                 m.connect(f"{pre}lp_actuator.r", f"{pre}optics.p_lp")
             else:
                 m.connect(f"{pre}lp_hold.y", f"{pre}optics.pupil_act")
-        m.add(Block(f"{pre}delay_line", "actuator", {"u": _p("u", 1, fb, "m"), "p": _p("p", 1, fb, "m")},
-                    {"path": _p("path", 1, fb, "m", "piston + DL")}, group=g))
-        m.connect(f"{pre}optics.piston", f"{pre}delay_line.p")
+        if n_arm > 1:
+            m.add(Block(f"{pre}delay_line", "actuator", {"u": _p("u", 1, fb, "m"), "p": _p("p", 1, fb, "m")},
+                        {"path": _p("path", 1, fb, "m", "piston + DL")}, group=g))
+            m.connect(f"{pre}optics.piston", f"{pre}delay_line.p")
+    if n_arm == 1:
+        # one arm: no baseline, hence no fringe sensor, OPD controller or delay-line correction (the arm's piston
+        # is part of its beam state z); the per-arm subsystem alone
+        m.add(Block("closed_loop_nc", "output", {"z0": _p("z0", n_state, fb, "m")}, {}))
+        m.connect("arm0.optics.z", "closed_loop_nc.z0")
+        return m
     # fringe tracking across arms (star topology around the reference arm): sensor integrates at the base rate
     nb = n_arm - 1
     fsu_in = {f"path{i}": _p(f"path{i}", 1, fb, "m") for i in range(n_arm)}
