@@ -226,22 +226,21 @@ def main():
     flop_step = 2 * n * n + 2 * n * m + 2 * q * (n + m) + 2 * q * 2 + 40
     flops = flop_step * args.arms * n_t
 
-    ds, t_multi = run_ours(cfg, dist, plants, loms, transforms)
     # Each timed run is paired with a DGEMM-rate measurement just before it (the machine's speed drifts), so every
-    # run has its own floor; best and median of the ratios are printed. Only the fastest run's result is kept:
-    # holding every result would make each run write ~150 MB of never-used memory, and on a virtual machine the
-    # first write to guest memory that was never touched costs ~10x a normal write (measured here: 113 MB in
-    # 0.32 s vs 0.03 s), which times the hypervisor, not the model.
+    # run has its own floor; best and median of the ratios are printed. A run's result is released before the next
+    # run (the outputs are deterministic: the last one is kept): holding results makes every run write ~150 MB of
+    # memory the process has not used, and on this virtual machine the first write to guest memory that is not
+    # backed by the host costs ~10x a normal write (measured: 113 MB in 0.32 s vs 0.03 s), which times the
+    # hypervisor, not the model.
     times, ratios, rates = [], [], []
+    ds = run_ours(cfg, dist, plants, loms, transforms)[0]          # warm-up (imports, caches)
     for _ in range(args.repeat):
+        del ds
         rates.append(dgemm_rate())
-        r = run_ours(cfg, dist, plants, loms, transforms)
-        times.append(r[1])
-        ratios.append(r[1] / (flops / rates[-1]))
-        if r[1] <= min(times):
-            ds, t_multi = r
-        del r
-    t_med = float(np.median(times))
+        ds, t = run_ours(cfg, dist, plants, loms, transforms)
+        times.append(t)
+        ratios.append(t / (flops / rates[-1]))
+    t_multi, t_med = min(times), float(np.median(times))
     print(f"ours, multi-rate (TT/FSU 1 kHz): {t_multi:.3f} s (best of {args.repeat}; median {t_med:.3f} s)  "
           f"real-time factor {args.seconds / t_multi:.1f}; FT residual rms "
           f"{ds['residual_opd_rms'].values.max() * 1e9:.1f} nm")
@@ -256,12 +255,12 @@ def main():
     c["acquisition"] = False
     # the python-control model starts from rest: compare without the structure preroll
     dist1 = dist.drop_vars(["structure_wind_force_preroll", "structure_ground_acceleration_preroll"])
+    del ds
     ours, t_ours = None, np.inf
     for _ in range(args.repeat):
-        r = run_ours(single, dist1, plants, loms, transforms, noise=False)
-        if r[1] < t_ours:
-            ours, t_ours = r
-        del r
+        del ours
+        ours, t = run_ours(single, dist1, plants, loms, transforms, noise=False)
+        t_ours = min(t_ours, t)
     print(f"ours, single-rate (all 4 kHz):    {t_ours:.3f} s  real-time factor {args.seconds / t_ours:.1f}; "
           f"FT residual rms {ours['residual_opd_rms'].values.max() * 1e9:.1f} nm")
 

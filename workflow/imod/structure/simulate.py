@@ -534,7 +534,10 @@ class ModalSimulator:
             Rb = self._pre_cache[Lb] = np.ascontiguousarray(np.stack([R.real, R.imag], -1).reshape(m * Lb, 2 * nz))
         U = u3[:, :, :K].reshape(nb, m, J, Lb).transpose(0, 2, 1, 3).reshape(nb * J, m * Lb)
         E = (U @ Rb).view(complex).reshape(nb, J, nz)
-        w = (self._mu1**Lb)[None, :] ** np.arange(J - 1, -1, -1)[:, None]         # (J, nz)
+        muL = self._mu1**Lb                                # (J, nz): mu^(Lb k), k = J-1..0, as exp(k log mu^Lb);
+        with np.errstate(divide="ignore"):                 # a multiplier that underflowed to 0 gives 1, 0, 0, ...
+            lg = np.where(muL == 0, -1e300 + 0j, np.log(np.where(muL == 0, 1.0, muL)))
+        w = np.exp(np.arange(J - 1, -1, -1)[:, None] * lg[None, :])
         return np.einsum("bjz,jz->bz", E, w)
 
     def _spread(self, Yp, Yg):
