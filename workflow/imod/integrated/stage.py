@@ -14,6 +14,7 @@ import logging
 import numpy as np
 import xarray as xr
 
+from imod.integrated.frames import FAST_TIPTILT_MIRROR
 from imod.integrated.loops import LoopSpec
 from imod.integrated.model import (
     ArmModel,
@@ -28,7 +29,7 @@ from imod.io.netcdf import var
 log = logging.getLogger(__name__)
 
 #: mirror carrying the fast tip/tilt correction per telescope kind (paper Sect. 3.2.1: "M2 (UT) or M6 (AT)")
-TIPTILT_MIRROR = {"UT": "M2", "AT": "M6"}
+TIPTILT_MIRROR = FAST_TIPTILT_MIRROR
 #: mirror of the lateral-pupil actuator (paper Sect. 3.2.1): M10 of the UT Coude train sits near the Coude focus, so
 #: its rotation shifts the laboratory pupil (dv, dw) without moving the image (UT lom.nc: |d(dv, dw)/d(rx, ry)| =
 #: 1.67-1.69 m/rad, Z2/Z3 below 1e-8 of that). The AT and siderostat trains in data/optics have no M10: there
