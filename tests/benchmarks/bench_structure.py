@@ -42,9 +42,14 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def timed(fn, repeat):
-    """(min, median) wall time [s] over ``repeat`` calls, and the last result."""
+    """(min, median) wall time [s] over ``repeat`` calls, and the last result.
+
+    The previous result is released before each call: holding it makes every call write memory the process has not
+    used, and on a virtual machine the first write to guest memory the host has not backed costs ~10x a normal
+    write (tests/benchmarks/bench_integrated.py), which would time the hypervisor, not the code."""
     times, out = [], None
     for _ in range(repeat):
+        out = None
         t = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t)
