@@ -314,3 +314,12 @@ def test_tiptilt_actuator_columns(tel):
         tiptilt_actuator_columns(tel.perts, "SID")
     with pytest.raises(ValueError, match="M2_rx"):
         tiptilt_actuator_columns(["M1_rx"], "UT")
+
+
+def test_mirror_outputs_are_only_rigid_body_motions():
+    """Plant outputs like the UT's M3_tower_top_uy (a tower displacement) are not mirror motions: the structure's
+    mirror port is the 48 M1..M8 rigid-body motions."""
+    from imod.integrated.frames import mirror_outputs
+
+    outs = mirror_motion_labels() + ["M3_tower_top_uy", "top_ring_centre_ux", "M10_rx", "Mx_tx", "M2_rotx"]
+    assert mirror_outputs(outs) == mirror_motion_labels() + ["M10_rx"]

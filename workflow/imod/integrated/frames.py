@@ -396,6 +396,17 @@ def mirror_motion_labels() -> list[str]:
     return [f"{m}_{d}" for m in MIRRORS for d in MIRROR_DOFS]
 
 
+def mirror_outputs(outputs: Sequence[str]) -> list[str]:
+    """The plant outputs that are mirror rigid-body motions, ``M<k>_<tx|ty|tz|rx|ry|rz>``, in plant order (other
+    outputs such as ``M3_tower_top_uy``, a tower displacement, are not mirror motions)."""
+    out = []
+    for o in (str(x) for x in outputs):
+        el, _, dof = o.partition("_")
+        if el[:1] == "M" and el[1:].isdigit() and dof in MIRROR_DOFS:
+            out.append(o)
+    return out
+
+
 def structure_to_lom(train: OpticalTrain, geometry: StructureGeometry, *,
                      perturbation_labels: Sequence[str] | None = None,
                      structure_outputs: Sequence[str] | None = None, position_tolerance_m: float = 0.5,

@@ -14,7 +14,7 @@ import logging
 import numpy as np
 import xarray as xr
 
-from imod.integrated.frames import FAST_TIPTILT_MIRROR
+from imod.integrated.frames import FAST_TIPTILT_MIRROR, mirror_outputs
 from imod.integrated.loops import LoopSpec
 from imod.integrated.model import (
     ArmModel,
@@ -106,7 +106,7 @@ def build_arms(*, telescopes: list[dict], telescope_names: list[str], stations: 
         if name in plants:
             p = plants[name]
             outs = [str(o) for o in p["output"].values]
-            mirror = [o for o in outs if o[:1] == "M" and o[1:2].isdigit() and o[2:3] == "_"]
+            mirror = mirror_outputs(outs)
             arm.plant = _cached(cache, (name, "plant"), lambda p=p, outs=outs: {
                 "Ad": p["Ad"].values, "Bd": p["Bd"].values, "C": p["C"].values, "D": p["D"].values,
                 "inputs": [str(i) for i in p["input"].values], "outputs": outs})
@@ -381,7 +381,7 @@ def structure_transforms(loms: dict, plants: dict, telescopes: dict, *, root: st
         train = load_train(str(Path(root) / optics_prescription(tel)))
         geo = structure_geometry(st["model"], st["altitude_deg"], Path(root) / st["tables"]["mirrors"], name=name)
         outs = [str(o) for o in plant["output"].values]
-        mirror = [o for o in outs if o[:1] == "M" and o[1:2].isdigit() and o[2:3] == "_"]
+        mirror = mirror_outputs(outs)
         pert = [str(p) for p in loms[name]["perturbation"].values]
         out[name] = structure_to_lom(train, geo, perturbation_labels=pert, structure_outputs=mirror)
     return out
