@@ -54,48 +54,47 @@ def _opd_pairs(cl):
     return ref, arms
 
 
-def opd_figure(cl) -> str:
-    fs = float(cl.attrs["simulation_rate_hz"])
-    ref, arms = _opd_pairs(cl)
+def _psd_and_cumulative_figure(curves, fs: float, *, quantity: str, title: str) -> str:
+    """Two panels: PSD [m^2/Hz] and reverse-cumulative rms [nm] of each (series [m], legend label, short label,
+    line style) in ``curves``; ``quantity`` names the signal on the axes."""
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for x, label, short, ls in curves:
+        f, p = _psd(x, fs)
+        ax[0].loglog(f[1:], p[1:], ls, lw=1, label=label)
+        ax[1].semilogx(f[1:], 1e9 * _cumulative_rms(f, p)[1:], ls, lw=1, label=short)
+    ax[0].set_xlabel("frequency [Hz]")
+    ax[0].set_ylabel(f"{quantity} PSD [m$^2$/Hz]")
+    ax[0].legend(fontsize=7)
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[1].set_ylabel(f"cumulative {quantity.split()[0]} rms above f [nm]")
+    ax[1].set_yscale("log")
+    fig.suptitle(title)
+    return _png(fig)
+
+
+def opd_figure(cl) -> str:
+    ref, arms = _opd_pairs(cl)
+    curves = []
     for b, i in enumerate(arms):
         open_opd = cl["piston_open_loop"].values[i] - cl["piston_open_loop"].values[ref]
         tt_opd = cl["piston_opd"].values[i] - cl["piston_opd"].values[ref]
         res = cl["residual_opd"].values[b]
         for x, lab, ls in ((open_opd, "all loops open", "-"), (tt_opd, "tip/tilt on, FT off", "--"),
                            (res, "tip/tilt + FT on", "-")):
-            f, p = _psd(x, fs)
-            ax[0].loglog(f[1:], p[1:], ls, lw=1, label=f"baseline ({i},{ref}) {lab}")
-            ax[1].semilogx(f[1:], 1e9 * _cumulative_rms(f, p)[1:], ls, lw=1, label=f"({i},{ref}) {lab}")
-    ax[0].set_xlabel("frequency [Hz]")
-    ax[0].set_ylabel("OPD PSD [m$^2$/Hz]")
-    ax[0].legend(fontsize=7)
-    ax[1].set_xlabel("frequency [Hz]")
-    ax[1].set_ylabel("cumulative OPD rms above f [nm]")
-    ax[1].set_yscale("log")
-    fig.suptitle("OPD with and without the loops")
-    return _png(fig)
+            curves.append((x, f"baseline ({i},{ref}) {lab}", f"({i},{ref}) {lab}", ls))
+    return _psd_and_cumulative_figure(curves, float(cl.attrs["simulation_rate_hz"]), quantity="OPD",
+                                      title="OPD with and without the loops")
 
 
 def piston_figure(cl) -> str:
     """PSD and reverse-cumulative rms of each arm's piston Z1 [m], all loops open vs tip/tilt + pupil loops closed
     (single-arm case: no baseline, so the arm piston stands in for the OPD residuals)."""
-    fs = float(cl.attrs["simulation_rate_hz"])
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    for i in range(cl.sizes["arm"]):
-        for key, lab, ls in (("piston_open_loop", "all loops open", "-"),
-                             ("piston_opd", "tip/tilt + pupil loops closed (no FT)", "--")):
-            f, p = _psd(cl[key].values[i], fs)
-            ax[0].loglog(f[1:], p[1:], ls, lw=1, label=f"arm {i} {lab}")
-            ax[1].semilogx(f[1:], 1e9 * _cumulative_rms(f, p)[1:], ls, lw=1, label=f"arm {i} {lab}")
-    ax[0].set_xlabel("frequency [Hz]")
-    ax[0].set_ylabel("piston Z1 PSD [m$^2$/Hz]")
-    ax[0].legend(fontsize=7)
-    ax[1].set_xlabel("frequency [Hz]")
-    ax[1].set_ylabel("cumulative piston rms above f [nm]")
-    ax[1].set_yscale("log")
-    fig.suptitle("Arm piston (atmosphere + wind + seismic + loop cross-coupling), no fringe tracking")
-    return _png(fig)
+    curves = [(cl[key].values[i], f"arm {i} {lab}", f"arm {i} {lab}", ls) for i in range(cl.sizes["arm"])
+              for key, lab, ls in (("piston_open_loop", "all loops open", "-"),
+                                   ("piston_opd", "tip/tilt + pupil loops closed (no FT)", "--"))]
+    return _psd_and_cumulative_figure(
+        curves, float(cl.attrs["simulation_rate_hz"]), quantity="piston Z1",
+        title="Arm piston (atmosphere + wind + seismic + loop cross-coupling), no fringe tracking")
 
 
 def tilt_figure(cl) -> str:
