@@ -231,3 +231,27 @@ def test_state_major_layout_equals_time_major(monkeypatch, threads):
     with pytest.raises(ValueError, match="layout = 'columns'"):
         sim.simulate(u, layout="columns")
 
+
+
+def test_discard_and_state_layout_with_general_blocks_and_fast_modes(monkeypatch):
+    """A block-diagonal plant with a rigid-body (defective) block and a real pair (general 2x2 blocks, scanned
+    separately), a rotation block, a slow and an FIR-fast real pole: the coarse preroll state (_state_at) plus the
+    general-block scan reproduce dlsim after any discard, in both layouts."""
+    rng = np.random.default_rng(3)
+    A = np.zeros((8, 8))
+    A[0:2, 0:2] = [[1.0, 1e-3], [0.0, 1.0]]
+    A[2:4, 2:4] = [[0.9, 0.05], [0.02, 0.8]]
+    th, r = 0.3, 0.99
+    A[4:6, 4:6] = r * np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]])
+    A[6, 6], A[7, 7] = 0.5, 1e-9
+    B, C, D = rng.normal(size=(8, 2)), rng.normal(size=(3, 8)), rng.normal(size=(3, 2))
+    u = rng.normal(size=(2, 2, 3001)) * 1e-2
+    monkeypatch.setattr(simmod, "PANEL_ROWS", 64)
+    monkeypatch.setattr(simmod, "PANEL_MIN_CHUNKS", 1)
+    sim = ModalSimulator(A, B, C, D)
+    assert sim.ng == 2 and sim.nfir > 0
+    ref = np.stack([_ref(A, B, C, D, ub) for ub in u])
+    for k in (0, 300, 512, 1500, 2999):
+        for layout in ("time", "state"):
+            y = sim.simulate(u, discard=k, layout=layout)
+            assert max(_rel(y[b], ref[b][:, k:]) for b in range(2)) < 1e-12
