@@ -284,3 +284,34 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
         write_vinci_raw(tmp_path / "new.fits", VinciFrames(**_arrays()), header=_header())
     assert dest.read_bytes() == before  # the previous file is intact
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.fits"]  # no temporary, no partial new.fits
+
+
+def test_array_geometry_station_offsets_round_trip(tmp_path):
+    path = tmp_path / "geo.fits"
+    xyz = [[38.347, 29.129, -31.807], [82.754, 55.907, -54.350]]
+    write_vinci_raw(path, VinciFrames(**_arrays()), header=_header(),
+                    array_geometry=ArrayGeometry(tel_name=["SID1", "SID2"], sta_name=["E0", "G0"],
+                                                 diameter_m=[0.4, 0.4], staxyz_m=xyz))
+    with fits.open(path) as hdul:
+        np.testing.assert_array_equal(hdul["ARRAY_GEOMETRY"].data["STAXYZ"], xyz)
+        assert hdul["ARRAY_GEOMETRY"].columns["STAXYZ"].unit == "m"
+    raw = read_vinci_raw(path)
+    assert raw.sky_sources == () and raw.tartyp is None
+    with pytest.raises(VinciFormatError, match="staxyz_m"):
+        write_vinci_raw(path, VinciFrames(**_arrays()), header=_header(),
+                        array_geometry=ArrayGeometry(tel_name=["A", "B"], sta_name=["E0", "G0"], staxyz_m=[1.0, 2.0]))
+
+
+def test_reader_messages_end_with_the_cure(good_file, tmp_path):
+    path = _rewrite(good_file, tmp_path / "no4.fits", data_cols={"DATA4": None})
+    with pytest.raises(VinciFormatError, match=r"no4\.fits: HDU IMAGING_DATA has no column DATA4.*made by no rule: "
+                                               r"the cure is fixing the file"):
+        read_vinci_raw(path)
+    case = tmp_path / "results" / "cases" / "ut_pair" / "vinci.fits"
+    case.parent.mkdir(parents=True)
+    _rewrite(good_file, case, data_cols={"DATA4": None})
+    with pytest.raises(VinciFormatError, match=r"has no column DATA4;.*rule vinci_fits \(results/cases/ut_pair/"
+                                               r"vinci\.fits\): rerun it with `snakemake --forcerun vinci_fits`"):
+        read_vinci_raw(case)
+    with pytest.raises(VinciFileNotFoundError, match=r"not found: .*absent.fits \[.*made by no rule"):
+        read_vinci_raw(tmp_path / "absent.fits")

@@ -122,10 +122,48 @@ def _fits_header(vinci: xr.Dataset, geometry: xr.Dataset, t0, mjd: np.ndarray, *
     }
 
 
+def _staxyz(geometry: xr.Dataset, beams: list[int], latitude_deg: float | None,
+            longitude_deg: float | None) -> list[list[float]]:
+    """``STAXYZ`` [m] of the two VINCI stations: their East/North/Up offsets from the station table
+    (``geometry['station_enu']``, read from ``array.station_table`` by the geometry stage) rotated to geocentric
+    offsets from the array centre (OIFITS 2, Duvert, Young & Hummel 2017, A&A 597, A8)."""
+    from imod.config.stations import station_staxyz_m
+
+    names = [str(geometry["station"].values[arm]) for arm in beams]
+    enu = geometry["station_enu"].values[beams]
+    table = {name: {"E_m": float(e), "N_m": float(n), "U_m": float(u)} for name, (e, n, u) in zip(names, enu,
+                                                                                                 strict=True)}
+    site = {k: v for k, v in (("latitude_deg", latitude_deg), ("longitude_deg", longitude_deg)) if v is not None}
+    return station_staxyz_m(names, table, **site)
+
+
 def vinci_fits_stage(path: str, vinci: xr.Dataset, geometry: xr.Dataset, closed_loop: xr.Dataset, *,
                      source: dict, observation: dict, stations: list[str], telescopes: list[str],
-                     aperture_diameters_m: list[float], fringe_tracking: bool, atmosphere: dict, case: str) -> None:
-    """Write the raw VINCI FITS file of the batch (our VINCI layout)."""
+                     aperture_diameters_m: list[float], fringe_tracking: bool, atmosphere: dict, case: str,
+                     latitude_deg: float | None = None, longitude_deg: float | None = None) -> None:
+    """Write the raw VINCI FITS file of the batch (our VINCI layout).
+
+    Parameters
+    ----------
+    path : str
+        The raw file to write (``results/cases/<case>/vinci.fits``).
+    vinci, geometry, closed_loop : xarray.Dataset
+        The batch's scans (``vinci.nc``), the array geometry (``geometry.nc``: station East/North/Up [m], delays)
+        and the closed loop (``closed_loop.nc``).
+    source, observation, atmosphere : dict
+        Config sections (target, ``date_obs``, seeing and coherence time for the header).
+    stations, telescopes : list of str
+        Station and telescope names per arm.
+    aperture_diameters_m : list of float
+        Aperture diameter per arm [m] (``ARRAY_GEOMETRY`` ``DIAMETER``).
+    fringe_tracking : bool
+        Fringe tracker on (header ``DEL FT STATUS``).
+    case : str
+        Case name (header ``HISTORY``).
+    latitude_deg, longitude_deg : float, optional
+        Geodetic latitude and east longitude of the array centre [deg] for ``STAXYZ`` (config ``array``); None:
+        the VLTI array centre of the station table's source.
+    """
     from astropy.time import Time
 
     from imod.vinci.fits import ArrayGeometry, VinciFrames, write_vinci_raw
@@ -145,5 +183,6 @@ def vinci_fits_stage(path: str, vinci: xr.Dataset, geometry: xr.Dataset, closed_
                          localopd_m=vinci["localopd"].values, stepping_phase=vinci["stepping_phase"].values)
     geo = ArrayGeometry(tel_name=[f"{telescopes[arm]}_{stations[arm]}" for arm in beams],
                         sta_name=[stations[arm] for arm in beams],
-                        diameter_m=[aperture_diameters_m[arm] for arm in beams])
+                        diameter_m=[aperture_diameters_m[arm] for arm in beams],
+                        staxyz_m=_staxyz(geometry, beams, latitude_deg, longitude_deg))
     write_vinci_raw(path, frames, header, geo)

@@ -6,7 +6,8 @@
   shifted exit-pupil fields.
 * :mod:`imod.vinci.synthesis` -- sawtooth OPD scans and partially coherent polychromatic fringes
   (:func:`synthesize_scans`, the ``vinci.nc`` artefact).
-* :mod:`imod.vinci.fits` -- the raw fringe-scan FITS layout: writer, tolerant reader, validation.
+* :mod:`imod.vinci.fits` -- the raw fringe-scan FITS layout: writer, tolerant reader (separate sky files), input
+  contracts.
 
 Library code imports from the concrete modules (``from imod.vinci.synthesis import synthesize_scans``); this
 package re-exports their public names for interactive use.
@@ -21,6 +22,7 @@ _EXPORTS = {
     "FRAME_TYPES": "imod.vinci.fits",
     "Instrument": "imod.vinci.instrument",
     "MAS_TO_RAD": "imod.vinci.synthesis",
+    "MAX_RAW_BYTES": "imod.vinci.fits",
     "PROPOSAL_KEYWORDS": "imod.vinci.fits",
     "REGION_NAMES": "imod.vinci.fits",
     "SHAKLAN_RODDIER_BETA_OPT": "imod.vinci.fiber",
