@@ -9,11 +9,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import xarray as xr
 import yaml
 from astropy.io import fits
 
+from imod.config.stations import load_station_table, station_staxyz_m
 from imod.drs.calibration import uniform_disk_vis2_broadband
 from imod.drs.oifits import read_oifits_vis2
 
@@ -61,6 +63,10 @@ def test_observation_reduced_and_calibrated(wd):
     assert abs(v2 - 0.45) < 0.015 and abs(v2 - 0.45) < 3 * err
     oi = read_oifits_vis2(d / "vis2.oifits")
     assert oi["calibrated"] and oi["vis2"][0] == pytest.approx(v2)
+    assert oi["header"]["VISCAL"] == "CALIBRATED" and oi["header"]["PRODCATG"] == "SCIENCE.VISIBILITY"
+    # OI_ARRAY STAXYZ: the station table's E0 and G0 in the geocentric frame (issue 14)
+    table = load_station_table(wd / "data/vlti_stations.csv")
+    np.testing.assert_allclose(oi["station_xyz_m"], station_staxyz_m(["E0", "G0"], table), atol=1e-9)
     ds.close()
     # the calibrator file itself is not calibrated by itself: its OIFITS holds mu2
     cal = read_oifits_vis2(wd / "results/observations/cal/vis2.oifits")

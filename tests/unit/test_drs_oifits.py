@@ -156,3 +156,65 @@ def test_bad_arguments(tmp_path):
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(FileNotFoundError):
         read_oifits_vis2(tmp_path / "absent.oifits")
+
+
+def test_calibration_keywords_users_tools_read(tmp_path):
+    """PRODCATG (ESO SDP) and VISCAL (PMOIRED's loadOI reads both) follow CALSTAT."""
+    for calibrated, calstat, prodcatg, viscal in ((True, "C", "SCIENCE.VISIBILITY", "CALIBRATED"),
+                                                  (False, "U", "SCIENCE.VISIBILITY.UNCALIBRATED", "UNCALIBRATED")):
+        path = write_oifits_vis2(tmp_path / f"{calstat}.oifits", **_tables(calibrated=calibrated))
+        with fits.open(path) as hdul:
+            prim = hdul[0].header
+            assert (prim["CALSTAT"], prim["PRODCATG"], prim["VISCAL"]) == (calstat, prodcatg, viscal)
+            assert "verbose=False" in str(prim["COMMENT"])
+
+
+def _night_tables():
+    from imod.config.stations import load_station_table, station_staxyz_m
+    from imod.drs.oifits import write_oifits_vis2_multi
+
+    table = load_station_table(imod_oifits.Path(__file__).resolve().parents[2] / "data/vlti_stations.csv")
+    xyz = station_staxyz_m(["U1", "U3", "U4"], table)
+    targets = [OiTarget("STAR A", 10.0, -40.0, category="SCI"), OiTarget("STAR B", 20.0, -20.0, category="SCI")]
+    vis2 = OiVis2([0.8, 0.6, 0.79, 0.55], [0.01] * 4, [52685.1, 52685.2, 52685.3, 52685.4], 60.0,
+                  [50.0, 60.0, 70.0, 40.0], [80.0, 70.0, 60.0, 30.0], calibrated=True, target_id=[1, 2, 1, 2],
+                  sta_index=[[1, 2], [1, 2], [1, 3], [2, 3]])
+    array = OiArray(["U1", "U3", "U4"], ["UT1", "UT3", "UT4"], [8.2] * 3, xyz)
+    return write_oifits_vis2_multi, targets, array, vis2, table, xyz
+
+
+def test_multi_target_file_valid_for_independent_reader(tmp_path, capsys):
+    write_multi, targets, array, vis2, _, _ = _night_tables()
+    path = write_multi(tmp_path / "night.oifits", targets, array, OiWavelength(2.2e-6, 0.4e-6), vis2,
+                       OiHeader("2003-02-15T03:00:00"))
+    obj = _open_independent(path)
+    assert obj.isconsistent() and obj.isvalid()
+    assert "ERROR" not in capsys.readouterr().out
+    assert [m.target.target for m in obj.vis2] == ["STAR A", "STAR B", "STAR A", "STAR B"]
+    assert [[s.sta_name for s in m.station] for m in obj.vis2][2:] == [["U1", "U4"], ["U3", "U4"]]
+    d = read_oifits_vis2(path)
+    assert d["target_names"] == ["STAR A", "STAR B"] and d["target_id"].tolist() == [1, 2, 1, 2]
+    assert d["header"]["OBJECT"] == "MULTI" and "RA" not in d["header"] and d["calibrated"]
+    with pytest.raises(OifitsFormatError, match="target_id spans"):
+        write_multi(tmp_path / "x.oifits", targets[:1], array, OiWavelength(2.2e-6, 0.4e-6), vis2,
+                    OiHeader("2003-02-15T03:00:00"))
+
+
+def test_staxyz_is_the_station_table_rotated_to_geocentric(tmp_path):
+    _, _, _, _, table, xyz = _night_tables()
+    xyz = np.asarray(xyz)
+    enu = np.array([[table[s]["E_m"], table[s]["N_m"], table[s]["U_m"]] for s in ("U1", "U3", "U4")])
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        # a rotation: baseline lengths from STAXYZ equal the station table's to 1 mm
+        assert abs(np.linalg.norm(xyz[j] - xyz[i]) - np.linalg.norm(enu[j] - enu[i])) < 1e-3
+    # geocentric frame: the local Up of the array centre is the radial direction of VLTI_ARRAY_CENTRE_M, so a
+    # station at U = 0 has an offset perpendicular to it (horizontal), and North has a +Z component (south of
+    # the equator the northward tangent points towards the pole)
+    centre = np.asarray(imod_oifits.VLTI_ARRAY_CENTRE_M)
+    up = centre / np.linalg.norm(centre)
+    assert np.all(np.abs(xyz @ up) < 0.05 * np.linalg.norm(xyz, axis=1))
+    from imod.config.stations import station_staxyz_m
+    north = np.asarray(station_staxyz_m(["N"], {"N": {"E_m": 0.0, "N_m": 100.0, "U_m": 0.0}})[0])
+    assert north[2] > 90 and abs(north @ up) < 0.2
+    # UT1-UT3 is 102.4 m long (ESO VisCalc station table)
+    assert np.linalg.norm(xyz[1] - xyz[0]) == pytest.approx(102.43, abs=0.01)

@@ -60,3 +60,29 @@ def test_every_rule_with_a_script_passes_its_own_code_digest():
             if script and f'code=script_code("{script.group(1)}")' not in body:
                 missing.append(f"{fname}: rule {rule}")
     assert not missing, f"rules without code=script_code(<their script>): {missing}"
+
+
+def test_structure_modal_input_is_the_external_fem_when_set(monkeypatch):
+    """get_structure_modal_input: the parametric export of structure_fem, or with `structure.fem` the user's files
+    (structure_fem then leaves the DAG); a missing file is refused at planning naming the config key."""
+    from types import SimpleNamespace
+
+    import yaml
+
+    root = RULES.parents[1]
+    cfg = yaml.safe_load((root / "config/config.yaml").read_text())
+    cfg["telescopes"].update(yaml.safe_load((root / "config/fem_example.yaml").read_text())["telescopes"])
+    ns = {"get_telescope_params": lambda wc: cfg["telescopes"][wc.telescope], "WorkflowError": RuntimeError}
+    exec(compile((RULES / "structure_functions.smk").read_text(), "structure_functions.smk", "exec"), ns)
+    monkeypatch.chdir(root)
+    get = ns["get_structure_modal_input"]
+    assert get(SimpleNamespace(telescope="UT")) == [f"results/telescopes/UT/structure/fem.{e}"
+                                                    for e in ("K.mtx", "M.mtx", "nodes.csv", "dofs.csv", "groups.json")]
+    d = "data/structure/example/"
+    assert get(SimpleNamespace(telescope="EX")) == [d + "EX.uff", d + "EX.M.mtx", d + "EX.dofs.csv",
+                                                    d + "EX.groups.json"]
+    assert "fem" not in ns["get_structure_modal_params"](SimpleNamespace(telescope="UT"))
+    assert ns["get_structure_modal_params"](SimpleNamespace(telescope="EX"))["fem"]["mode_count"] == 40
+    cfg["telescopes"]["EX"]["structure"]["fem"]["file"] = d + "missing.uff"
+    with pytest.raises(RuntimeError, match=r"'telescopes\.EX\.structure\.fem\.file' = '.*missing\.uff': file"):
+        get(SimpleNamespace(telescope="EX"))

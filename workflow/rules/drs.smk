@@ -2,6 +2,7 @@
 #   results/cases/<case>/vinci.fits        -> results/cases/<case>/{drs.nc, vis2.oifits}
 #   data/observations/<name>.fits          -> results/observations/<name>/{drs.nc, vis2.oifits}  (wildcard)
 #   results/{cases,observations}/<x>/drs.nc -> .../drs_report.html + PNGs (visibility report, own rule)
+# A night of files (data/nights/<night>/observations.csv): workflow/rules/night.smk.
 # A calibrator (drs.calibrator: {case: ...} or {file: ...}) adds its reduced batch or raw file as an input.
 include: "drs_functions.smk"
 
@@ -15,6 +16,7 @@ rule drs:
     input:
         fits="results/cases/{case}/vinci.fits",
         calibrator=get_drs_calibrator,
+        stations=get_drs_station_table,
     output:
         drs="results/cases/{case}/drs.nc",
         oifits="results/cases/{case}/vis2.oifits",
@@ -28,7 +30,7 @@ rule drs:
     # one batch: < 1 s and ~100 MB for 5 scans; 500 scans of 512 frames take ~5 s and ~1.5 GB (CWT maps)
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=case_mem_mb("drs", 2000),
         runtime=15,
     script:
         "../scripts/drs.py"
@@ -38,6 +40,7 @@ rule drs_observation:
     input:
         fits="data/observations/{obs}.fits",
         calibrator=get_observation_calibrator,
+        stations=get_observation_station_table,
     output:
         drs="results/observations/{obs}/drs.nc",
         oifits="results/observations/{obs}/vis2.oifits",

@@ -45,6 +45,16 @@ def get_observation_calibrator(wildcards):
     return calibrator_input(drs_base(), this_file=f"data/observations/{wildcards.obs}.fits")
 
 
+def get_drs_station_table(wildcards):
+    """The case's station table (OI_ARRAY STAXYZ of the OIFITS)."""
+    return case_cfg(wildcards)["array"]["station_table"]
+
+
+def get_observation_station_table(wildcards):
+    """The base config's station table (users' files, night sheets)."""
+    return next(iter(CASES.values()))["array"]["station_table"]
+
+
 def get_drs_report_params(wildcards):
     return {"name": wildcards.name, "kind": wildcards.drs_kind}
 

@@ -9,7 +9,9 @@ fourier      :func:`reduce_batch` (steps 0-7: background, κ, normalisation, pow
 wavelet      complex Morlet CWT: wavelet μ², ridge-phase piston-jump test.
 calibration  transfer-function calibration (:class:`Calibrator`, config section ``drs.calibrator``).
 oifits       OIFITS 2 writer (one typed object per table) and minimal reader.
-report       visibility report of a reduced batch.
+report       visibility report of a reduced batch and of a night.
+night        a night's observing sheet, transfer function interpolated between calibrators, UD fit.
+simulate_night  a simulated night with a known answer (raw files, sheet, truth).
 
 Library code imports from the modules (``from imod.drs.fourier import reduce_batch``), not from this package.
 """
@@ -47,6 +49,10 @@ _EXPORTS = {
     "uniform_disk_vis2_broadband": "imod.drs.calibration",
     "wavelet_analysis": "imod.drs.wavelet",
     "write_oifits_vis2": "imod.drs.oifits",
+    "write_oifits_vis2_multi": "imod.drs.oifits",
+    "read_observations": "imod.drs.night",
+    "fit_uniform_disk": "imod.drs.night",
+    "interpolate_transfer_function": "imod.drs.night",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

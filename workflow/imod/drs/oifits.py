@@ -9,8 +9,23 @@ requires; the epoch is in ``MJD``.
 
 Whether ``VIS2DATA`` holds a calibrated V² or the uncalibrated squared coherence factor μ² (the
 instrumental, transfer-function-affected value) is stated by the primary keyword ``CALSTAT`` ('C' or
-'U', the OIFITS 2 code used for ``OI_FLUX``) and by COMMENT cards in the primary and ``OI_VIS2``
-headers.
+'U', the OIFITS 2 code used for ``OI_FLUX``), by COMMENT cards in the primary and ``OI_VIS2``
+headers, and by the keywords users' tools read: ``PRODCATG`` (ESO Science Data Products standard,
+ESO-044286 [unverified]: 'SCIENCE.VISIBILITY' for calibrated interferometric visibilities; the uncalibrated
+file gets 'SCIENCE.VISIBILITY.UNCALIBRATED', the string PMOIRED tests) and ``VISCAL`` ('CALIBRATED' /
+'UNCALIBRATED'). PMOIRED 26.10.1
+(``pmoired/oifits.py`` ``loadOI``) sets its ``calibrated`` flag True when ``VISCAL == 'CALIBRATED'`` and
+False when ``PRODCATG`` contains 'UNCALIBRATED'; without either it reports "calibrated: unknown".
+
+Single channel and PMOIRED: ``loadOI(verbose=True)`` (PMOIRED's default) prints the channel pitch
+``mean(WL / np.gradient(WL))``, which raises for one wavelength channel (numpy needs two samples); that
+line is outside any writer's reach short of inventing a second channel, so load VINCI files with
+``pmoired.OI(path, verbose=False)`` (a primary COMMENT card says so). Loading, the calibrated flag and
+model fits work with one channel.
+
+:func:`write_oifits_vis2` writes one target; :func:`write_oifits_vis2_multi` several (a night: one
+``OI_TARGET`` row per star, ``OI_VIS2.TARGET_ID`` per record, primary ``OBJECT = 'MULTI'`` as OIFITS 2
+prescribes for several targets, no primary ``RA``/``DEC``).
 
 :func:`write_oifits_vis2` takes one typed object per table: :class:`OiTarget` (``OI_TARGET``),
 :class:`OiArray` (``OI_ARRAY``), :class:`OiWavelength` (``OI_WAVELENGTH``), :class:`OiVis2` (the ``OI_VIS2``
@@ -90,17 +105,17 @@ class OiTarget:
 
 @dataclass(frozen=True, eq=False)
 class OiArray:
-    """The two stations of the baseline (``OI_ARRAY``, ``STA_INDEX`` 1 and 2).
+    """The stations (``OI_ARRAY``, ``STA_INDEX`` 1, 2, ...): the two of a baseline, or every station of a night.
 
     Parameters
     ----------
-    station_names : sequence of 2 str
-        Stations of beams 1 and 2.
-    telescope_names : sequence of 2 str
+    station_names : sequence of str, length n >= 2
+        Stations of beams 1 and 2 (or of ``STA_INDEX`` 1..n).
+    telescope_names : sequence of str, length n
         Telescope names.
-    diameters_m : sequence of 2 float
+    diameters_m : sequence of float, length n
         Telescope diameters [m] (0: unknown).
-    station_xyz_m : array_like, shape (2, 3), or None
+    station_xyz_m : array_like, shape (n, 3), or None
         Station offsets from the array centre, geocentric [m]; None writes zeros and says so in a COMMENT.
     arrname : str
         ``OI_ARRAY`` name referenced by ``OI_VIS2``.
@@ -116,18 +131,21 @@ class OiArray:
     fov_arcsec: float | None = None
 
     def __post_init__(self) -> None:
-        if len(self.station_names) != 2 or len(self.telescope_names) != 2 or len(self.diameters_m) != 2:
-            raise OifitsFormatError("OiArray: station_names, telescope_names and diameters_m need 2 entries")
+        n = len(self.station_names)
+        if n < 2 or len(self.telescope_names) != n or len(self.diameters_m) != n:
+            raise OifitsFormatError("OiArray: station_names, telescope_names and diameters_m need the same number "
+                                    f"(>= 2) of entries; got {n}, {len(self.telescope_names)}, "
+                                    f"{len(self.diameters_m)}")
         if self.station_xyz_m is not None:
             shape = np.shape(np.asarray(self.station_xyz_m, dtype=np.float64))
-            if shape != (2, 3):
-                raise OifitsFormatError(f"OiArray: station_xyz_m has shape {shape}; expected (2, 3)")
+            if shape != (n, 3):
+                raise OifitsFormatError(f"OiArray: station_xyz_m has shape {shape}; expected ({n}, 3)")
 
     @property
     def xyz_m(self) -> np.ndarray:
-        """Station offsets, shape (2, 3) [m] (zeros when unknown)."""
+        """Station offsets, shape (n, 3) [m] (zeros when unknown)."""
         if self.station_xyz_m is None:
-            return np.zeros((2, 3))
+            return np.zeros((len(self.station_names), 3))
         return np.asarray(self.station_xyz_m, dtype=np.float64)
 
 
@@ -172,6 +190,10 @@ class OiVis2:
         (primary ``CALSTAT``, COMMENT cards).
     flag : array_like of bool, shape (n,), optional
         ``FLAG``; default True where ``vis2`` or ``vis2_err`` is not finite or ``vis2_err`` <= 0.
+    target_id : array_like of int, shape (n,), optional
+        ``OI_TARGET.TARGET_ID`` of each record; default 1.
+    sta_index : array_like of int, shape (n, 2), optional
+        ``OI_ARRAY.STA_INDEX`` pair of each record; default (1, 2).
     """
 
     vis2: ArrayLike
@@ -182,6 +204,8 @@ class OiVis2:
     vcoord_m: float | ArrayLike
     calibrated: bool = False
     flag: ArrayLike | None = None
+    target_id: ArrayLike | None = None
+    sta_index: ArrayLike | None = None
 
     def __post_init__(self) -> None:
         v2 = np.atleast_1d(np.asarray(self.vis2, dtype=np.float64))
@@ -199,6 +223,10 @@ class OiVis2:
             rows["flag"] = ~np.isfinite(v2) | ~np.isfinite(e2) | ~(e2 > 0)
         else:
             rows["flag"] = np.asarray(self.flag, dtype=bool).reshape(n)
+        rows["target_id"] = (np.ones(n, dtype=np.int16) if self.target_id is None
+                             else np.asarray(self.target_id, dtype=np.int16).reshape(n))
+        rows["sta_index"] = (np.tile(np.array([1, 2], dtype=np.int16), (n, 1)) if self.sta_index is None
+                             else np.asarray(self.sta_index, dtype=np.int16).reshape(n, 2))
         for name, arr in rows.items():
             object.__setattr__(self, name, arr)
 
@@ -262,13 +290,17 @@ def _extra_cards(h: fits.Header, extra: Mapping[str, Any]) -> None:
         h[card] = (_card(val, key), comment)
 
 
-def _primary_hdu(header: OiHeader, target: OiTarget, array: OiArray, wavelength: OiWavelength,
+def _primary_hdu(header: OiHeader, targets: Sequence[OiTarget], array: OiArray, wavelength: OiWavelength,
                  vis2: OiVis2) -> fits.PrimaryHDU:
-    """Primary HDU: mandatory OIFITS 2 keywords, calibration status, extra cards."""
+    """Primary HDU: mandatory OIFITS 2 keywords, calibration status, extra cards (``OBJECT = 'MULTI'`` and no
+    ``RA``/``DEC`` for several targets)."""
     prim = fits.PrimaryHDU()
     h = prim.header
     date_obs, eff_wave_m, eff_band_m = header.date_obs, wavelength.eff_wave_m, wavelength.eff_band_m
-    for key, value, comment in (
+    target = targets[0]
+    single = len(targets) == 1
+    cal = vis2.calibrated
+    cards = (
         ("ORIGIN", header.origin, "institution or software"),
         ("DATE", header.date if header.date is not None else date_obs[:19],
          "file creation date (derived from DATE-OBS)"),
@@ -278,75 +310,85 @@ def _primary_hdu(header: OiHeader, target: OiTarget, array: OiArray, wavelength:
         ("INSTRUME", "VINCI", "instrument"),
         ("OBSERVER", header.observer, "observer"),
         ("INSMODE", header.insmode, "instrument mode"),
-        ("OBJECT", target.name, "target name"),
-        ("CALSTAT", "C" if vis2.calibrated else "U", "VIS2DATA calibrated (C) or uncalibrated (U)"),
+        ("OBJECT", target.name if single else "MULTI", "target name" if single else "several targets (OI_TARGET)"),
+        ("CALSTAT", "C" if cal else "U", "VIS2DATA calibrated (C) or uncalibrated (U)"),
+        ("PRODCATG", "SCIENCE.VISIBILITY" if cal else "SCIENCE.VISIBILITY.UNCALIBRATED",
+         "ESO SDP product category"),
+        ("VISCAL", "CALIBRATED" if cal else "UNCALIBRATED", "visibility calibration (read by PMOIRED)"),
+    ) + ((
         ("RA", float(target.ra_deg), "[deg] target right ascension (J2000)"),
         ("DEC", float(target.dec_deg), "[deg] target declination (J2000)"),
         ("EQUINOX", 2000.0, "[yr] equinox of RA, DEC"),
+    ) if single else ()) + (
         ("MJD-OBS", float(vis2.mjd.min()), "[d] MJD of the first measurement"),
         ("MJD-END", float(vis2.mjd.max()), "[d] MJD of the last measurement"),
         ("WAVELMIN", float(eff_wave_m - eff_band_m / 2), "[m] shortest wavelength"),
         ("WAVELMAX", float(eff_wave_m + eff_band_m / 2), "[m] longest wavelength"),
         ("NUM_CHAN", 1, "[1] number of spectral channels"),
         ("PROCSOFT", f"imod {__version__}", "data processing software"),
-    ):
+    )
+    for key, value, comment in cards:
         h[key] = (_card(value, key), comment)
     h.add_comment(f"VIS2DATA holds the {vis2.status}.")
     if not vis2.calibrated:
         h.add_comment("Divide by the transfer function (calibrator mu^2 / model V^2) to obtain V^2.")
     if array.station_xyz_m is None:
         h.add_comment("OI_ARRAY STAXYZ unknown: written as zeros.")
+    h.add_comment("One spectral channel: load with pmoired.OI(path, verbose=False) (its verbose print-out "
+                  "needs >= 2 channels).")
     _extra_cards(h, header.extra_header or {})
     return prim
 
 
-def _target_hdu(target: OiTarget) -> fits.BinTableHDU:
-    """``OI_TARGET``: one target, ``TARGET_ID`` 1."""
-    target_name, ra_deg, dec_deg = target.name, target.ra_deg, target.dec_deg
-    tlen = max(16, len(target_name))
+def _target_hdu(targets: Sequence[OiTarget]) -> fits.BinTableHDU:
+    """``OI_TARGET``: one row per target, ``TARGET_ID`` 1, 2, ..."""
+    m = len(targets)
+    tlen = max(16, *(len(t.name) for t in targets))
+    z = np.zeros(m)
     tcols = [
-        fits.Column("TARGET_ID", "1I", array=np.array([1], dtype=np.int16)),
-        fits.Column("TARGET", f"{tlen}A", array=np.array([target_name])),
-        fits.Column("RAEP0", "1D", unit="deg", array=np.array([ra_deg], dtype=np.float64)),
-        fits.Column("DECEP0", "1D", unit="deg", array=np.array([dec_deg], dtype=np.float64)),
-        fits.Column("EQUINOX", "1E", unit="yr", array=np.array([2000.0], dtype=np.float32)),
-        fits.Column("RA_ERR", "1D", unit="deg", array=np.zeros(1)),
-        fits.Column("DEC_ERR", "1D", unit="deg", array=np.zeros(1)),
-        fits.Column("SYSVEL", "1D", unit="m/s", array=np.zeros(1)),
-        fits.Column("VELTYP", "8A", array=np.array(["UNKNOWN"])),
-        fits.Column("VELDEF", "8A", array=np.array(["OPTICAL"])),
-        fits.Column("PMRA", "1D", unit="deg/yr", array=np.zeros(1)),
-        fits.Column("PMDEC", "1D", unit="deg/yr", array=np.zeros(1)),
-        fits.Column("PMRA_ERR", "1D", unit="deg/yr", array=np.zeros(1)),
-        fits.Column("PMDEC_ERR", "1D", unit="deg/yr", array=np.zeros(1)),
-        fits.Column("PARALLAX", "1E", unit="deg", array=np.zeros(1, dtype=np.float32)),
-        fits.Column("PARA_ERR", "1E", unit="deg", array=np.zeros(1, dtype=np.float32)),
-        fits.Column("SPECTYP", "16A", array=np.array(["UNKNOWN"])),
+        fits.Column("TARGET_ID", "1I", array=np.arange(1, m + 1, dtype=np.int16)),
+        fits.Column("TARGET", f"{tlen}A", array=np.array([t.name for t in targets])),
+        fits.Column("RAEP0", "1D", unit="deg", array=np.array([t.ra_deg for t in targets], dtype=np.float64)),
+        fits.Column("DECEP0", "1D", unit="deg", array=np.array([t.dec_deg for t in targets], dtype=np.float64)),
+        fits.Column("EQUINOX", "1E", unit="yr", array=np.full(m, 2000.0, dtype=np.float32)),
+        fits.Column("RA_ERR", "1D", unit="deg", array=z),
+        fits.Column("DEC_ERR", "1D", unit="deg", array=z),
+        fits.Column("SYSVEL", "1D", unit="m/s", array=z),
+        fits.Column("VELTYP", "8A", array=np.array(["UNKNOWN"] * m)),
+        fits.Column("VELDEF", "8A", array=np.array(["OPTICAL"] * m)),
+        fits.Column("PMRA", "1D", unit="deg/yr", array=z),
+        fits.Column("PMDEC", "1D", unit="deg/yr", array=z),
+        fits.Column("PMRA_ERR", "1D", unit="deg/yr", array=z),
+        fits.Column("PMDEC_ERR", "1D", unit="deg/yr", array=z),
+        fits.Column("PARALLAX", "1E", unit="deg", array=np.zeros(m, dtype=np.float32)),
+        fits.Column("PARA_ERR", "1E", unit="deg", array=np.zeros(m, dtype=np.float32)),
+        fits.Column("SPECTYP", "16A", array=np.array(["UNKNOWN"] * m)),
     ]
-    if target.category is not None:
-        tcols.append(fits.Column("CATEGORY", "3A", array=np.array([target.category])))
+    if any(t.category is not None for t in targets):
+        tcols.append(fits.Column("CATEGORY", "3A", array=np.array([t.category or "SCI" for t in targets])))
     hdu = fits.BinTableHDU.from_columns(tcols, name="OI_TARGET")
     hdu.header["OI_REVN"] = (2, "[1] OIFITS revision")
     return hdu
 
 
 def _array_hdu(array: OiArray, wavelength: OiWavelength) -> fits.BinTableHDU:
-    """``OI_ARRAY``: the two stations, geocentric frame centred on :data:`VLTI_ARRAY_CENTRE_M`."""
+    """``OI_ARRAY``: the stations, geocentric frame centred on :data:`VLTI_ARRAY_CENTRE_M`."""
     diam = np.asarray(array.diameters_m, dtype=np.float32)
+    n = diam.size
     if array.fov_arcsec is None:
         d64 = diam.astype(np.float64)
         # ~ lambda/D, single-mode fibre lobe; 0 when the diameter is unknown (0)
         fov = np.where(d64 > 0, wavelength.eff_wave_m / np.where(d64 > 0, d64, 1.0) * _RAD_TO_ARCSEC, 0.0)
     else:
-        fov = np.full(2, float(array.fov_arcsec))
+        fov = np.full(n, float(array.fov_arcsec))
     hdu = fits.BinTableHDU.from_columns([
         fits.Column("TEL_NAME", "16A", array=np.array([str(t) for t in array.telescope_names])),
         fits.Column("STA_NAME", "16A", array=np.array([str(s) for s in array.station_names])),
-        fits.Column("STA_INDEX", "1I", array=np.array([1, 2], dtype=np.int16)),
+        fits.Column("STA_INDEX", "1I", array=np.arange(1, n + 1, dtype=np.int16)),
         fits.Column("DIAMETER", "1E", unit="m", array=diam),
         fits.Column("STAXYZ", "3D", unit="m", array=array.xyz_m),
         fits.Column("FOV", "1D", unit="arcsec", array=fov),
-        fits.Column("FOVTYPE", "6A", array=np.array(["FWHM", "FWHM"])),
+        fits.Column("FOVTYPE", "6A", array=np.array(["FWHM"] * n)),
     ], name="OI_ARRAY")
     hdu.header["OI_REVN"] = (2, "[1] OIFITS revision")
     hdu.header["ARRNAME"] = (array.arrname, "array name")
@@ -368,10 +410,10 @@ def _wavelength_hdu(wavelength: OiWavelength) -> fits.BinTableHDU:
 
 
 def _vis2_hdu(vis2: OiVis2, header: OiHeader, array: OiArray, wavelength: OiWavelength) -> fits.BinTableHDU:
-    """``OI_VIS2``: one row per record, ``TIME`` = 0 (OIFITS 2), stations 1-2, target 1."""
+    """``OI_VIS2``: one row per record, ``TIME`` = 0 (OIFITS 2), the records' stations and targets."""
     n = vis2.vis2.size
     hdu = fits.BinTableHDU.from_columns([
-        fits.Column("TARGET_ID", "1I", array=np.ones(n, dtype=np.int16)),
+        fits.Column("TARGET_ID", "1I", array=vis2.target_id),
         fits.Column("TIME", "1D", unit="s", array=np.zeros(n)),
         fits.Column("MJD", "1D", unit="d", array=vis2.mjd),
         fits.Column("INT_TIME", "1D", unit="s", array=vis2.int_time_s),
@@ -379,7 +421,7 @@ def _vis2_hdu(vis2: OiVis2, header: OiHeader, array: OiArray, wavelength: OiWave
         fits.Column("VIS2ERR", "1D", array=vis2.vis2_err),
         fits.Column("UCOORD", "1D", unit="m", array=vis2.ucoord_m),
         fits.Column("VCOORD", "1D", unit="m", array=vis2.vcoord_m),
-        fits.Column("STA_INDEX", "2I", array=np.tile(np.array([1, 2], dtype=np.int16), (n, 1))),
+        fits.Column("STA_INDEX", "2I", array=vis2.sta_index),
         fits.Column("FLAG", "1L", array=vis2.flag),
     ], name="OI_VIS2")
     hdu.header["OI_REVN"] = (2, "[1] OIFITS revision")
@@ -414,8 +456,46 @@ def write_oifits_vis2(path: str | os.PathLike, target: OiTarget, array: OiArray,
     pathlib.Path
         The written file.
     """
+    return write_oifits_vis2_multi(path, [target], array, wavelength, vis2, header)
+
+
+def write_oifits_vis2_multi(path: str | os.PathLike, targets: Sequence[OiTarget], array: OiArray,
+                            wavelength: OiWavelength, vis2: OiVis2, header: OiHeader) -> Path:
+    """Write the squared visibilities of several targets (a night) as one OIFITS 2 file, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination (temporary file in the same directory, then ``os.replace``).
+    targets : sequence of OiTarget
+        ``OI_TARGET`` rows, ``TARGET_ID`` 1..m in this order; one target gives the single-target layout of
+        :func:`write_oifits_vis2` (primary ``OBJECT``, ``RA``, ``DEC``), several give ``OBJECT = 'MULTI'``.
+    array : OiArray
+        The stations (``OI_ARRAY``).
+    wavelength : OiWavelength
+        The broadband channel (``OI_WAVELENGTH``).
+    vis2 : OiVis2
+        The records, with ``target_id`` (1..m) and ``sta_index`` per record.
+    header : OiHeader
+        Observation date and the other primary-header keywords.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    targets = list(targets)
+    if not targets:
+        raise OifitsFormatError("write_oifits_vis2_multi: no target")
+    if vis2.target_id.min() < 1 or vis2.target_id.max() > len(targets):
+        raise OifitsFormatError(f"OiVis2: target_id spans {vis2.target_id.min()}..{vis2.target_id.max()}; "
+                                f"expected 1..{len(targets)} (OI_TARGET rows)")
+    n_sta = len(array.station_names)
+    if vis2.sta_index.min() < 1 or vis2.sta_index.max() > n_sta:
+        raise OifitsFormatError(f"OiVis2: sta_index spans {vis2.sta_index.min()}..{vis2.sta_index.max()}; "
+                                f"expected 1..{n_sta} (OI_ARRAY rows)")
     path = Path(path)
-    hdul = fits.HDUList([_primary_hdu(header, target, array, wavelength, vis2), _target_hdu(target),
+    hdul = fits.HDUList([_primary_hdu(header, targets, array, wavelength, vis2), _target_hdu(targets),
                          _array_hdu(array, wavelength), _wavelength_hdu(wavelength),
                          _vis2_hdu(vis2, header, array, wavelength)])
     with atomic_path(path) as tmp:
@@ -438,7 +518,8 @@ def read_oifits_vis2(path: str | os.PathLike) -> dict[str, Any]:
         ``vis2_err``, ``flag``, ``ucoord_m``, ``vcoord_m`` [m] (arrays, shape (n,), first channel);
         ``sta_index`` (n, 2); ``eff_wave_m``, ``eff_band_m`` [m]; ``station_names``, ``telescope_names``,
         ``diameters_m``; ``insname``, ``arrname``, ``date_obs``, ``calibrated`` (bool from ``CALSTAT``),
-        ``header`` (primary header as a dict).
+        ``header`` (primary header as a dict); ``target_names`` (all ``OI_TARGET`` rows), ``target_id``
+        (n,) per record, ``station_xyz_m`` (n_sta, 3) [m].
 
     Raises
     ------
@@ -497,4 +578,7 @@ def read_oifits_vis2(path: str | os.PathLike) -> dict[str, Any]:
             "date_obs": str(prim.get("DATE-OBS", "")),
             "calibrated": prim.get("CALSTAT", "U") == "C",
             "header": dict(prim.items()),
+            "target_names": [str(t).strip() for t in col(tgt, "TARGET")],
+            "target_id": col(vis, "TARGET_ID").astype(np.int64),
+            "station_xyz_m": col(arr, "STAXYZ").astype(np.float64),
         }

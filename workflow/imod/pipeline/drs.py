@@ -9,6 +9,8 @@ import numpy as np
 import xarray as xr
 from astropy.io import fits
 
+from imod.config.schema import ConfigError
+from imod.config.stations import load_station_table, station_staxyz_m
 from imod.drs.calibration import Calibrator, calibrate
 from imod.drs.fourier import Reduction, reduce_batch
 from imod.drs.oifits import OiArray, OiHeader, OiTarget, OiVis2, OiWavelength, write_oifits_vis2
@@ -35,8 +37,33 @@ _CALIBRATION_VARIABLES = {
 }
 
 
+def station_xyz(stations: list[str], station_table: str | None) -> list[list[float]] | None:
+    """OIFITS ``STAXYZ`` of the stations from the station table (None, with a warning, if a station is unknown).
+
+    Parameters
+    ----------
+    stations : list of str
+        Station names (raw header ``ISS CONF STATION1/2``).
+    station_table : str or None
+        The station table CSV (``array.station_table``, data/vlti_stations.csv); None: unknown.
+
+    Returns
+    -------
+    list of list of float or None
+        Geocentric offsets from the array centre, shape (n, 3) [m]
+        (:func:`imod.config.stations.station_staxyz_m`); None when unknown.
+    """
+    if station_table is None:
+        return None
+    try:
+        return station_staxyz_m(stations, load_station_table(station_table))
+    except ConfigError as exc:
+        log.warning("OI_ARRAY STAXYZ written as zeros: %s", exc)
+        return None
+
+
 def drs_stage(fits_path: str, oifits_path: str, *, calibrator: dict | None = None,
-              calibrator_input: str | None = None, **drs: Any) -> xr.Dataset:
+              calibrator_input: str | None = None, station_table: str | None = None, **drs: Any) -> xr.Dataset:
     """Reduce a raw VINCI file (ours or a user's, same layout) to per-scan μ² and write OIFITS v2.
 
     Parameters
@@ -50,6 +77,9 @@ def drs_stage(fits_path: str, oifits_path: str, *, calibrator: dict | None = Non
     calibrator_input : str, optional
         The calibrator's reduced ``drs.nc`` (``case``) or raw file (``file``, reduced here with the same
         parameters). None with a calibrator set means this file is the calibrator itself: not calibrated.
+    station_table : str, optional
+        Station table CSV (``array.station_table``): ``OI_ARRAY.STAXYZ`` from it (:func:`station_xyz`); None
+        writes zeros.
     **drs
         The rest of the ``drs`` config slice (:class:`imod.drs.fourier.Reduction`; keys it leaves out take
         their schema defaults).
@@ -62,13 +92,13 @@ def drs_stage(fits_path: str, oifits_path: str, *, calibrator: dict | None = Non
     """
     reduction = Reduction.from_config(drs)
     cal_params = Calibrator.from_config(calibrator) if calibrator is not None else None
-    ds, raw, diameters, tel_names = _reduce_file(fits_path, reduction)
+    ds, raw, diameters, tel_names = reduce_file(fits_path, reduction)
     cal = None
     if cal_params is not None and calibrator_input is not None:
         if str(calibrator_input).endswith(".nc"):
             cds = read_dataset(calibrator_input)
         else:
-            cds = _reduce_file(calibrator_input, reduction)[0]
+            cds = reduce_file(calibrator_input, reduction)[0]
         cal = calibrate(float(ds["vis2"]), float(ds["vis2_err"]), float(cds["vis2"]), float(cds["vis2_err"]),
                         cal_params, reduction, cal_baseline_m=float(cds.attrs["projected_baseline_m"]))
         for key, (name, long_name) in _CALIBRATION_VARIABLES.items():
@@ -78,12 +108,13 @@ def drs_stage(fits_path: str, oifits_path: str, *, calibrator: dict | None = Non
         ds.attrs["calibrator_source"] = str(calibrator_input)
         ds.attrs["calibrator_diameter_mas"] = float(cal_params.uniform_disk_diameter_mas)
     ds.attrs["calibrated"] = int(cal is not None)
-    _write_oifits(oifits_path, ds, raw, reduction, cal, cal_params, diameters, tel_names)
+    _write_oifits(oifits_path, ds, raw, reduction, cal, cal_params, diameters, tel_names, station_table)
     return ds
 
 
 def _write_oifits(oifits_path: str, ds: xr.Dataset, raw: VinciRaw, reduction: Reduction, cal: dict | None,
-                  cal_params: Calibrator | None, diameters: list[float], tel_names: list[str] | None) -> None:
+                  cal_params: Calibrator | None, diameters: list[float], tel_names: list[str] | None,
+                  station_table: str | None = None) -> None:
     """The batch's μ² (or calibrated V²) as OIFITS v2, with the DRS and calibration keywords."""
     h = raw.header
     pbl = float(ds.attrs["projected_baseline_m"])
@@ -105,7 +136,7 @@ def _write_oifits(oifits_path: str, ds: xr.Dataset, raw: VinciRaw, reduction: Re
         oifits_path,
         OiTarget(name=str(h["OBJECT"]), ra_deg=float(h["RA"]), dec_deg=float(h["DEC"])),
         OiArray(station_names=stations, telescope_names=tel_names or stations, diameters_m=diameters,
-                station_xyz_m=None),
+                station_xyz_m=station_xyz(stations, station_table)),
         OiWavelength(eff_wave_m=reduction.wavelength_m, eff_band_m=reduction.band_max_m - reduction.band_min_m),
         OiVis2(vis2=np.atleast_1d(value), vis2_err=np.atleast_1d(err), mjd=np.atleast_1d(float(ds["mjd"].values)),
                int_time_s=np.atleast_1d(float(ds["int_time_s"].values)),
@@ -114,9 +145,29 @@ def _write_oifits(oifits_path: str, ds: xr.Dataset, raw: VinciRaw, reduction: Re
         OiHeader(date_obs=str(h["DATE-OBS"]), extra_header=extra))
 
 
-def _reduce_file(fits_path: str, reduction: Reduction
+def reduce_file(fits_path: str, reduction: Reduction
                  ) -> tuple[xr.Dataset, VinciRaw, list[float], list[str] | None]:
-    """Read a raw VINCI file, reduce it; return (dataset, raw, OI_ARRAY diameters, telescope names)."""
+    """Read a raw VINCI file and reduce it (:func:`imod.drs.fourier.reduce_batch`) with the OIFITS attributes.
+
+    Parameters
+    ----------
+    fits_path : str
+        Raw VINCI file.
+    reduction : Reduction
+        The ``drs`` parameters.
+
+    Returns
+    -------
+    tuple
+        (dataset with attrs ``projected_baseline_m`` [m], ``object``, ``fringe_tracker``, ``source_file``;
+        the raw file; OI_ARRAY diameters [m] (0 unknown); telescope names or None).
+
+    Raises
+    ------
+    VinciFormatError
+        The file is not VINCI-like (the message names the file, HDU or keyword); ``VinciFileNotFoundError``
+        when it does not exist.
+    """
     raw = read_vinci_raw(fits_path)
     with fits.open(fits_path) as hdul:
         if "ARRAY_GEOMETRY" in hdul:
