@@ -31,7 +31,8 @@ from imod.config import ConfigError, ConfigParams, check, schema_defaults, schem
 
 ROOT = Path(__file__).resolve().parents[2]
 #: example slices for sections that no shipped config holds
-EXAMPLES = {"drs.calibrator": {"case": "calibrator", "uniform_disk_diameter_mas": 1.0}}
+EXAMPLES = {"drs.calibrator": {"case": "calibrator", "uniform_disk_diameter_mas": 1.0},
+            "telescopes.*.structure.fem": {"file": "data/structure/example/EX.uff", "mode_count": 40}}
 
 
 @dataclasses.dataclass(frozen=True)

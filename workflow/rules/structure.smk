@@ -1,6 +1,8 @@
 # Structure chain (imod.structure, the paper's SMI), per telescope type with a `structure` section:
 #   structure_fem -> fem.{K,M}.mtx + node/DOF tables (the FE export) -> structure_modal -> modal.nc
 #   -> structure_plant -> plant_full.nc -> structure_reduce -> plant_reduced.nc + figures/
+# With telescopes.<T>.structure.fem (an external FE file: UFF, ANSYS .rst, Matrix Market, netCDF) structure_modal
+# reads that file instead and structure_fem is not in the DAG (imod.structure.external: the input contracts).
 # Build the UT chain:  snakemake --cores 2 results/telescopes/UT/structure/plant_reduced.nc
 
 include: "structure_functions.smk"
@@ -22,7 +24,7 @@ rule structure_fem:
 
 rule structure_modal:
     input:
-        fem=multiext("results/telescopes/{telescope}/structure/fem.", *FEM_FILES),
+        fem=get_structure_modal_input,  # the parametric export, or the files of structure.fem
     output:
         modal="results/telescopes/{telescope}/structure/modal.nc",
     params:

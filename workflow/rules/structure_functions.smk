@@ -15,12 +15,31 @@ def structure_slice(wildcards):
 
 def get_structure_fem_params(wildcards):
     s = structure_slice(wildcards)
+    if "model" not in s:
+        raise WorkflowError(f"config key 'telescopes.{wildcards.telescope}.structure.model' is missing: the parametric "
+                            "FE export is built only for a type without 'structure.fem' (an external FE model)")
     return {k: s[k] for k in ("model", "altitude_deg", "fem_format")}
 
 
 def get_structure_modal_params(wildcards):
     s = structure_slice(wildcards)
-    return {k: s[k] for k in ("altitude_deg", "fem_format", "n_modes")}
+    # "fem" only where set: the parametric types keep the same params (no rerun of their modal stage)
+    return {k: s[k] for k in ("altitude_deg", "fem_format", "n_modes", "fem") if k in s}
+
+
+def get_structure_modal_input(wildcards):
+    """The FE files the modal stage reads: the parametric export of rule structure_fem, or with
+    `telescopes.<T>.structure.fem` the user's file(s) (structure_fem is then not in the DAG). Refused at planning,
+    naming the config key, when a file is missing or the section is inconsistent."""
+    from imod.structure.external import fem_params, planning_problems
+
+    s = structure_slice(wildcards)
+    if not s.get("fem"):
+        return [f"results/telescopes/{wildcards.telescope}/structure/fem.{e}" for e in FEM_FILES]
+    problems = planning_problems(s, wildcards.telescope, root=".")
+    if problems:
+        raise WorkflowError("invalid configuration:\n  " + "\n  ".join(problems))
+    return fem_params(s, wildcards.telescope).input_files()
 
 
 def get_structure_plant_params(wildcards):

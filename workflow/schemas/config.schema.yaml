@@ -74,7 +74,7 @@ $defs:
                                    tabulated widths already hold one month of wander (table assumption A2: 0.5)"}
           drift_time_s: {type: number, exclusiveMinimum: 0, maximum: 10000, default: 10.0,
                          description: "correlation time of the frequency wander [s] (assumption)"}
-          seed: {type: integer, minimum: 0, default: 31, description: "seed of the line series (arm a: seed + 1000 a)"}
+          seed: {type: integer, minimum: 0, maximum: 4294967295, default: 31, description: "seed of the line series (arm a: seed + 1000 a)"}
   beam_section:
     type: object
     additionalProperties: false
@@ -95,9 +95,28 @@ $defs:
     additionalProperties: false
     description: >
       structural model of the telescope type (imod.structure, the paper's SMI): parametric FE frame written
-      as a Matrix Market export, modal import, state-space plant and its reduction
-    required: [model, tables, wind_load_cases]
+      as a Matrix Market export, modal import, state-space plant and its reduction; or an external FE model
+      (fem.file) in place of the parametric frame. Exactly one of model and fem (checked at planning).
+    required: [tables, wind_load_cases]
     properties:
+      fem:
+        type: object
+        additionalProperties: false
+        required: [file]
+        description: >-
+          external FE model read by the modal stage instead of the parametric frame (imod.structure.external);
+          node ids of the tables must exist in it. SI units (m, kg, s; N/m, N m/rad)
+        properties:
+          file: {type: string, minLength: 1, description: "the FE file (Matrix Market: the K file <prefix>.K.mtx of the set)"}
+          format: {type: string, enum: [uff, ansys_rst, matrix_market, netcdf],
+                   description: "file format; absent: from the extension (.uff/.unv, .rst, .mtx, .nc)"}
+          units: {type: string, enum: [SI], default: SI,
+                  description: "units of the file (SI only; a UFF 164 units dataset or node coordinates that disagree are refused)"}
+          mode_count: {type: integer, minimum: 1,
+                       description: "modes the file holds (required for files with modes: uff, ansys_rst, netcdf)"}
+          mass_matrix: {type: string, default: "",
+                        description: "Matrix Market mass matrix <prefix>.M.mtx (with <prefix>.dofs.csv) for file modes: normalisation check, participation factors"}
+          groups: {type: string, default: "", description: "JSON of named node lists (node groups) of the FE model; empty: none or from the file"}
       model:
         type: object
         additionalProperties: false
@@ -212,6 +231,7 @@ properties:
     type: object
     description: telescope types by name (SID now; AT and UT come with the structure and optics stages)
     minProperties: 1
+    propertyNames: {pattern: "^[A-Za-z0-9_]+$"}
     additionalProperties: {$ref: "#/$defs/telescope"}
 
   array:
@@ -249,7 +269,8 @@ properties:
     additionalProperties: false
     required: [name, ra_deg, dec_deg, magnitude_k, magnitude_h]
     properties:
-      name: {type: string}
+      name: {type: string, minLength: 1, maxLength: 35, pattern: "^[!-~]([ -~]*[!-~])?$",
+             description: "target name: printable ASCII, no leading/trailing blank, <= 35 characters (FITS OBJECT and HIERARCH ESO OBS TARG NAME card; a quote counts twice)"}
       ra_deg: {type: number, minimum: 0, maximum: 360, description: "right ascension J2000 [deg]"}
       dec_deg: {type: number, minimum: -90, maximum: 90, description: "declination J2000 [deg]"}
       magnitude_k: {type: number, minimum: -10, maximum: 20, description: "apparent K magnitude"}
@@ -282,7 +303,7 @@ properties:
                       description: "von Karman outer scale L0 [m]; null = Kolmogorov (L0 -> infinity)"}
       min_series_duration_s: {type: number, exclusiveMinimum: 0, maximum: 100000, default: 60.0,
                               description: "length of the periodic synthetic series cut into scans [s]"}
-      seed: {type: integer, minimum: 0, description: "random seed of the atmospheric realisation"}
+      seed: {type: integer, minimum: 0, maximum: 4294967295, description: "random seed of the atmospheric realisation (unsigned 32 bit)"}
       phase_screen:
         type: object
         additionalProperties: false
@@ -381,10 +402,10 @@ properties:
           latency_s: {type: number, minimum: 0, maximum: 0.1, default: 1.0e-3,
                       description: "delay from acceleration to delay-line command [s] (assumption)"}
           gain: {type: number, minimum: 0, maximum: 2, default: 1.0, description: "feed-forward gain"}
-          seed: {type: integer, minimum: 0, default: 41, description: "seed of the accelerometer noise"}
+          seed: {type: integer, minimum: 0, maximum: 4294967295, default: 41, description: "seed of the accelerometer noise"}
       acquisition: {type: boolean, default: true,
                     description: "pre-position the DLs on the white-light fringe before closing the loop"}
-      seed: {type: integer, minimum: 0, default: 2, description: "seed of the fringe-sensor noise"}
+      seed: {type: integer, minimum: 0, maximum: 4294967295, default: 2, description: "seed of the fringe-sensor noise"}
       delay_line:
         type: object
         additionalProperties: false
@@ -479,7 +500,7 @@ properties:
       gain_e_per_adu: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 4.0,
                        description: "detector conversion gain [e-/adu] (assumption)"}
       photon_noise: {type: boolean, default: true, description: "draw Poisson photon noise"}
-      seed: {type: integer, minimum: 0, default: 3, description: "seed of the detector noise"}
+      seed: {type: integer, minimum: 0, maximum: 4294967295, default: 3, description: "seed of the detector noise"}
 
   drs:
     type: object
@@ -500,7 +521,7 @@ properties:
                              description: "reject scans whose fringe-peak frequency departs by more than this fraction"}
       bootstrap_samples: {type: integer, minimum: 10, maximum: 100000, default: 1000,
                           description: "bootstrap resamples of the batch"}
-      seed: {type: integer, minimum: 0, default: 4, description: "bootstrap seed"}
+      seed: {type: integer, minimum: 0, maximum: 4294967295, default: 4, description: "bootstrap seed"}
       band_shape: {type: string, enum: [flat_wavelength, flat_wavenumber], default: flat_wavelength,
                    description: "spectral density assumed by the mu2 normalisation: photon density flat per unit wavelength (S ~ 1/sigma^2, as imod.vinci simulates) or flat in wavenumber"}
       kappa_source: {type: string, enum: [auto, fit, calibration], default: auto,
@@ -557,7 +578,7 @@ properties:
       length_scale_m: {type: number, exclusiveMinimum: 0, maximum: 10000, default: 5.0,
                        description: "longitudinal integral length scale L_u [m]"}
       admittance: {type: boolean, default: true, description: "apply the Vickery aerodynamic admittance"}
-      seed: {type: integer, minimum: 0, default: 21, description: "seed of the wind-force series"}
+      seed: {type: integer, minimum: 0, maximum: 4294967295, default: 21, description: "seed of the wind-force series"}
   seismic:
     type: object
     additionalProperties: false
@@ -575,7 +596,7 @@ properties:
       rolloff_exponent: {type: number, minimum: 0, maximum: 20, default: 4.0,
                          description: "above the highest frequency of the table (Peterson: 10 Hz) the acceleration
                                        PSD falls as (f / f_max)^-n (assumption; never held flat)"}
-      seed: {type: integer, minimum: 0, default: 22, description: "seed of the ground-acceleration series"}
+      seed: {type: integer, minimum: 0, maximum: 4294967295, default: 22, description: "seed of the ground-acceleration series"}
 
   cases:
     type: object
@@ -618,6 +639,12 @@ properties:
         default: [atmosphere.seed, control.seed, vinci.seed]
         items: {type: string}
         description: "dotted seed keys offset by the replicate index"
+      max_cases: {type: integer, minimum: 1, maximum: 100000, default: 2000,
+                  description: "most cases the campaign may expand to (grid points x list entries x replicates),
+                                counted before expanding; raise it explicitly for a larger campaign [cases].
+                                Planning (snakemake -n) costs ~11 ms and ~0.14 MB per case, 98 % of it in
+                                Snakemake's DAG of 6 jobs per case: 2000 cases 26 s and 0.53 GB, 10^4 2 min and
+                                1.5 GB (measured)"}
       max_name_length: {type: integer, minimum: 24, maximum: 200, default: 80,
                         description: "longer case names are cut and suffixed with a hash of the assignment"}
       report:

@@ -151,26 +151,35 @@ def _unit(v: np.ndarray, what: str) -> np.ndarray:
     return np.asarray(v, float) / n
 
 
-def structure_geometry(model: StructureModel, altitude_deg: float, mirrors_table: str | Path, *,
-                       name: str = "structure") -> StructureGeometry:
-    """Mirror rotation centres, mounts and reference directions of the parametric structure model.
+def structure_geometry(model: StructureModel | None, altitude_deg: float, mirrors_table: str | Path, *,
+                       name: str = "structure", frame=None, groups: dict | None = None) -> StructureGeometry:
+    """Mirror rotation centres, mounts and reference directions of the structure model (the parametric frame, or
+    an external FE model given as ``frame`` + ``groups``).
 
     Parameters
     ----------
-    model : StructureModel
-        The ``structure.model`` section (as for :func:`imod.structure.telescope.build_telescope_frame`).
+    model : StructureModel or None
+        The ``structure.model`` section (as for :func:`imod.structure.telescope.build_telescope_frame`); None
+        with ``frame``.
     altitude_deg : float
         Altitude the structure is built at [deg] (``structure.altitude_deg``).
     mirrors_table : str or Path
         Mirror table ``mirror,node_id,weight`` (``structure.tables.mirrors``), the one the plant used.
     name : str
         Label for messages.
+    frame : imod.structure.external.FEMFrame, optional
+        Node geometry of an external FE model (``node_ids``, ``xyz``, ``fixed``, ``m1_radius_of_curvature_m``;
+        :func:`imod.structure.external.geometry_source`); None: the parametric frame is built from ``model``.
+    groups : dict of str -> list of int, optional
+        Node groups of ``frame`` (``fork``: the two altitude bearings; tube groups; ``M1_vertex`` optional,
+        default node 1000).
 
     Returns
     -------
     StructureGeometry
     """
-    frame, groups = build_telescope_frame(model, altitude_deg)
+    if frame is None:        # the parametric frame; an external FE model comes as frame + groups
+        frame, groups = build_telescope_frame(model, altitude_deg)
     tube_nodes = {n for g in TUBE_GROUPS for n in groups.get(g, [])}
     fork_nodes = set(groups.get(ALTITUDE_BEARING_GROUP, []))
     rows = read_table(mirrors_table, ["mirror", "node_id", "weight"])
@@ -218,10 +227,11 @@ def structure_geometry(model: StructureModel, altitude_deg: float, mirrors_table
     vertical = _unit(axis_point - base.mean(axis=0), f"{name}: azimuth axis")
     return StructureGeometry(
         name=name, altitude_deg=float(altitude_deg), centres_m=centres, mounts=mounts,
-        m1_vertex_m=frame.xyz(M1_VERTEX_NODE).copy(),
+        m1_vertex_m=frame.xyz((groups.get("M1_vertex") or [M1_VERTEX_NODE])[0]).copy(),
         tube_axis=_unit(centres["M2"] - centres["M1"], f"{name}: M1 -> M2"), altitude_axis=axis,
         altitude_axis_point_m=axis_point, vertical=vertical,
-        m1_radius_of_curvature_m=float(model.m1_radius_of_curvature_m))
+        m1_radius_of_curvature_m=float(model.m1_radius_of_curvature_m if model is not None
+                                       else getattr(frame, "m1_radius_of_curvature_m", float("nan"))))
 
 
 def align_rotation(a: Sequence[np.ndarray], b: Sequence[np.ndarray], weights: Sequence[float] | None = None

@@ -206,17 +206,18 @@ def structure_transforms(loms: dict, plants: dict, telescopes: dict, *, root: st
     from imod.integrated.frames import structure_geometry, structure_to_lom
     from imod.optics.prescription import load_train
     from imod.pipeline.optics import optics_prescription
-    from imod.structure.params import Structure, StructureModel, StructureTables
+    from imod.structure.external import geometry_source
+    from imod.structure.params import Structure, StructureTables
 
     out = {}
     for name, plant in plants.items():
         tel = telescopes[name]
         st = tel["structure"]
         train = load_train(str(Path(root) / optics_prescription(tel)))
-        model = StructureModel.from_config(st["model"])
+        model, frame, groups = geometry_source(st, plant)      # parametric frame, or an external FE model
         altitude = Structure.from_config(st).altitude_deg
         mirrors = StructureTables.from_config(st["tables"]).mirrors
-        geo = structure_geometry(model, altitude, Path(root) / mirrors, name=name)
+        geo = structure_geometry(model, altitude, Path(root) / mirrors, name=name, frame=frame, groups=groups)
         outs = [str(o) for o in plant["output"].values]
         mirror = mirror_outputs(outs)
         pert = [str(p) for p in loms[name]["perturbation"].values]

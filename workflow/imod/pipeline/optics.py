@@ -55,15 +55,18 @@ def field_rotated_loms(loms: dict, plants: dict, telescopes: dict, *, root: str 
     from imod.integrated.frames import altitude_joints, structure_geometry
     from imod.optics.prescription import load_train
     from imod.optics.rotation import rotate_sensitivity
-    from imod.structure.params import Structure, StructureModel, StructureTables
+    from imod.structure.external import geometry_source
+    from imod.structure.params import Structure, StructureTables
 
     out = dict(loms)
     for name in plants:
         tel = telescopes[name]
         st = tel["structure"]
         train = load_train(str(Path(root) / optics_prescription(tel)))
-        geo = structure_geometry(StructureModel.from_config(st["model"]), Structure.from_config(st).altitude_deg,
-                                 Path(root) / StructureTables.from_config(st["tables"]).mirrors, name=name)
+        model, frame, groups = geometry_source(st, plants[name])    # parametric frame, or an external FE model
+        geo = structure_geometry(model, Structure.from_config(st).altitude_deg,
+                                 Path(root) / StructureTables.from_config(st["tables"]).mirrors, name=name,
+                                 frame=frame, groups=groups)
         joints = altitude_joints(train, geo)
         lom = loms[name]
         sens = rotate_sensitivity(lom["sensitivity"].values, [str(s) for s in lom["beam_state"].values],

@@ -15,6 +15,7 @@ import xarray as xr
 
 from imod.io.netcdf import var
 from imod.structure import loads as dist
+from imod.structure.external import check_tables, fem_params, geometry_variables, read_external
 from imod.structure.fem_io import modal_dataset, modal_set_from_dataset, read_modal, write_matrix_market, write_uff
 from imod.structure.modal import FEMError
 from imod.structure.params import Reduction, Structure, StructureModel, StructureTables
@@ -43,13 +44,23 @@ def fem_export_stage(prefix: str | Path, *, structure: dict) -> list[Path]:
     return paths
 
 
-def modal_stage(prefix: str | Path, *, structure: dict, telescope: str) -> xr.Dataset:
-    """Import the FE export (real import path) and solve/collect the lowest modes → ``modal.nc``."""
+def modal_stage(prefix: str | Path | None, *, structure: dict, telescope: str, root: str | Path = ".") -> xr.Dataset:
+    """Import the FE export (real import path) and solve/collect the lowest modes → ``modal.nc``.
+
+    With ``structure.fem`` the external FE file is read instead (``prefix`` unused), every input contract checked
+    (:func:`imod.structure.external.read_external`).
+    """
     st = Structure.from_config(structure)
-    ms = read_modal(prefix, fmt=st.fem_format, n_modes=st.n_modes)
+    fem = fem_params(structure, telescope)
+    if fem is not None:
+        ms = read_external(fem, st.n_modes, root=root)
+    else:
+        ms = read_modal(prefix, fmt=st.fem_format, n_modes=st.n_modes)
     log.info("%d modes, %.3f .. %.3f Hz", ms.n_modes, ms.frequency_hz[0], ms.frequency_hz[-1])
     ds = modal_dataset(ms, telescope=telescope)
     ds.attrs["altitude_deg"] = float(st.altitude_deg)
+    if fem is not None:
+        ds.attrs.update(fem_file=fem.file, fem_format_external=fem.format)
     return ds
 
 
@@ -76,6 +87,7 @@ def plant_stage(modal: xr.Dataset, *, structure: dict, root: str | Path = ".") -
     t = StructureTables.from_config(structure["tables"])
     ms = modal_set_from_dataset(modal, source="modal.nc")
     r = Path(root)
+    check_tables(ms, t, root=r)          # every id in the model, rigid fits well posed (line numbers in messages)
     pr = projections(ms, loads=r / t.loads, mirrors=r / t.mirrors,
                      virtual=r / t.virtual_nodes if t.virtual_nodes else None,
                      outputs=r / t.outputs if t.outputs else None)
@@ -174,6 +186,10 @@ def reduction_stage(plant: xr.Dataset, modal: xr.Dataset, *, structure: dict, wi
     ds["input_scale"] = var(scale_in, "input", "input units", "input scaling used for balancing (input rms)")
     ds["mode_kept"] = var(keep.astype(np.int8), "mode", "1", "1 if the mode survived mode removal/selection")
     ds["frequency"] = var(freq, "mode", "Hz", "natural frequencies of the full plant")
+    geo = geometry_variables(modal)             # external FE model only: node geometry for the integrated stage
+    for gname, gvar in geo.get("vars", {}).items():
+        ds[gname] = gvar
+    ds.attrs.update(geo.get("attrs", {}))
     ds.attrs.update(error_bound=float(bound), hinf_error_grid=float(err_scaled),
                     hinf_error_frequency_hz=float(f_grid[k]), reduction_steps=json.dumps(record, sort_keys=True),
                     error_norm="H-infinity on the rms-input-scaled system: sigma_max((G - Gr)(f) diag(input_scale))")

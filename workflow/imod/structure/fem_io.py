@@ -170,12 +170,30 @@ def write_uff(ms: ModalSet, path: str | os.PathLike) -> None:
                      mode="add")
 
 
-def read_uff(path: str | os.PathLike, *, M=None, M_dof_node=None, M_dof_index=None) -> ModalSet:
+def read_uff(path: str | os.PathLike, *, M=None, M_dof_node=None, M_dof_index=None,
+             mode_count: int | None = None) -> ModalSet:
     """Read nodes (dataset 15 or 2411) and normal modes (dataset 55) from a UFF file with pyuff.
 
     DOFs are the node DOFs present in the dataset-55 records (3 or 6 per node). When a mass matrix
     ``M`` with its DOF map is given, the modes are checked to be mass-normalised against it and the
-    participation factors are computed.
+    participation factors are computed. A units dataset 164, when present, must declare SI (length and force
+    factors 1); the dataset-55 mode numbers must be distinct; with ``mode_count`` the file must hold exactly
+    that many modes (a file cut at a dataset boundary is whole UFF, one mode short).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The UFF file.
+    M : sparse (n, n), optional
+        Mass matrix [kg, kg m²].
+    M_dof_node, M_dof_index : ndarray (n,), optional
+        Node id and DOF index (0..5) of each row of ``M``.
+    mode_count : int, optional
+        Number of modes the file must hold.
+
+    Returns
+    -------
+    ModalSet
     """
     import pyuff
 
@@ -198,6 +216,15 @@ def read_uff(path: str | os.PathLike, *, M=None, M_dof_node=None, M_dof_index=No
         raise FEMError(f"{path}: no node dataset (15 or 2411)")
     if not modes:
         raise FEMError(f"{path}: no normal-mode dataset 55 (analysis type 2)")
+    _check_uff_units(sets, path)
+    numbers = [int(s.get("mode_n", k + 1)) for k, s in enumerate(modes)]
+    if len(set(numbers)) != len(numbers):
+        dup = sorted({n for n in numbers if numbers.count(n) > 1})
+        raise FEMError(f"{path}: dataset-55 mode numbers {dup[:10]} appear more than once; expected distinct modes")
+    if mode_count is not None and len(modes) != mode_count:
+        raise FEMError(f"{path}: holds {len(modes)} normal modes (dataset 55, mode numbers {min(numbers)}.."
+                       f"{max(numbers)}) but {mode_count} are declared (structure.fem.mode_count); expected "
+                       f"{mode_count}: a file cut at a dataset boundary loses the last modes")
     ids = np.concatenate([np.asarray(s["node_nums"]).astype(int) for s in nodes])
     xyz = np.concatenate([np.column_stack([s["x"], s["y"], s["z"]]) for s in nodes])
     mnodes = np.asarray(modes[0]["node_nums"]).astype(int)
@@ -225,6 +252,19 @@ def read_uff(path: str | os.PathLike, *, M=None, M_dof_node=None, M_dof_index=No
         rigid = np.einsum("ij,ij->j", r, Mu @ r)
         part = part[order]
     return ModalSet(ids, xyz, dof_node, dof_index, freq[order], shapes[:, order], mm[order], part, rigid, str(path))
+
+
+def _check_uff_units(sets: list[dict], path: Path) -> None:
+    """FEMError unless every units dataset 164 declares SI (units code 1, length and force factors 1)."""
+    for s in sets:
+        if s.get("type") != 164:
+            continue
+        code = int(s.get("units_code", 0))
+        length, force = float(s.get("length", np.nan)), float(s.get("force", np.nan))
+        if code != 1 or abs(length - 1.0) > 1e-9 or abs(force - 1.0) > 1e-9:
+            raise FEMError(f"{path}: units dataset 164 declares units code {code} "
+                           f"({str(s.get('units_description', '')).strip()!r}), length factor {length:g}, force "
+                           f"factor {force:g}; expected SI (code 1, factors 1: m, N, kg) as structure.fem.units = SI")
 
 
 def _align(dn, di, mn, mi, source):

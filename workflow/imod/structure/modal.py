@@ -128,6 +128,109 @@ def check_mass_normalised(shapes: np.ndarray, M, *, source: str, rtol: float = 1
     return mm
 
 
+#: relative symmetry tolerance of K and M: max|A - Aᵀ| <= SYMMETRY_RTOL max|A|. An exported symmetric matrix
+#: prints K_ij and K_ji from the same number (difference 0); 1e-10 also passes assembly sums taken in another
+#: order (~1e-16 relative) and refuses any one-triangle or transposition error.
+SYMMETRY_RTOL = 1e-10
+#: eigenvalues below -SHIFT_RELATIVE x max(diag K)/max(diag M) [rad²/s²] count as negative (K not PSD): the
+#: rounding of the eigenvalues of a free-free model is ~n u max(diag K)/max(diag M) (u = 1.1e-16), far below
+SHIFT_RELATIVE = 1e-9
+
+
+def check_symmetric(A, *, name: str, source: str, rtol: float = SYMMETRY_RTOL) -> None:
+    """FEMError unless max|A − Aᵀ| ≤ ``rtol`` max|A| (``name`` = "K" or "M" in the message).
+
+    Parameters
+    ----------
+    A : sparse or dense (n, n)
+        The matrix.
+    name : str
+        Its name in the message.
+    source : str
+        The file it came from.
+    rtol : float
+        Relative tolerance on the largest entry (default :data:`SYMMETRY_RTOL`).
+    """
+    A = sp.csr_matrix(A)
+    if A.shape[0] != A.shape[1]:
+        raise FEMError(f"{source}: {name} is {A.shape}; expected a square matrix")
+    ref = abs(A).max() if A.nnz else 0.0
+    if not np.isfinite(ref) or ref == 0.0:
+        raise FEMError(f"{source}: {name} is zero or not finite (max |{name}_ij| = {ref}); expected a finite matrix")
+    diff = abs(A - A.T).tocoo()
+    d = diff.data.max() if diff.nnz else 0.0
+    if d > rtol * ref:
+        k = int(np.argmax(diff.data))
+        raise FEMError(f"{source}: {name} is not symmetric: max|{name} - {name}^T| = {d:.6g} = {d / ref:.3g} x "
+                       f"max|{name}| (at row {diff.row[k]}, column {diff.col[k]}, 0-based); expected <= {rtol:g} x "
+                       f"max|{name}| (a symmetric {name}; a one-triangle export must be declared 'symmetric' in its "
+                       "Matrix Market header)")
+
+
+def inertia_negative(A) -> tuple[int, int]:
+    """Sturm count of a symmetric matrix: (number of negative, number of zero) eigenvalues, any size.
+
+    Method: LDLᵀ by sparse LU (SuperLU) with a symmetric fill-reducing ordering and diagonal pivots only
+    (``diag_pivot_thresh=0``, ``SymmetricMode``): then P A Pᵀ = L U with U = D Lᵀ, and by Sylvester's law of
+    inertia A has as many negative eigenvalues as D has negative entries. When SuperLU had to leave the diagonal
+    (an exactly zero pivot), a leading principal submatrix of P A Pᵀ is singular and A is not positive definite;
+    that case is reported as one zero eigenvalue (the exact count is not needed: callers ask "is it definite?").
+
+    Parameters
+    ----------
+    A : sparse or dense (n, n)
+        Symmetric matrix.
+
+    Returns
+    -------
+    n_negative : int
+    n_zero : int
+    """
+    A = sp.csc_matrix(A)
+    try:
+        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    except RuntimeError:                                      # exactly singular
+        return 0, 1
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return 0, 1
+    d = lu.U.diagonal()
+    return int(np.sum(d < 0)), int(np.sum(d == 0))
+
+
+def check_km(K, M, *, source: str) -> float:
+    """Refuse K, M that are not symmetric, M not positive definite or K not positive semi-definite.
+
+    K positive semi-definite ⇔ no generalised eigenvalue ω² of K φ = ω² M φ below the shift σ = −SHIFT_RELATIVE ×
+    max(diag K)/max(diag M) ⇔ K − σ M positive definite (Sturm count of K − σ M = number of eigenvalues below σ,
+    :func:`inertia_negative`), at any size and independent of the modes asked for.
+
+    Parameters
+    ----------
+    K, M : sparse or dense (n, n)
+        Stiffness [N/m] and mass [kg] matrices.
+    source : str
+        The file(s) they came from, for the messages.
+
+    Returns
+    -------
+    float
+        The shift σ used [rad²/s²].
+    """
+    check_symmetric(K, name="K", source=source)
+    check_symmetric(M, name="M", source=source)
+    neg, zero = inertia_negative(M)
+    if neg or zero:
+        raise FEMError(f"{source}: M is not positive definite ({neg} negative and {zero} zero pivots in its LDL^T); "
+                       "expected a positive definite mass matrix (every free DOF with mass or rotary inertia)")
+    scale = abs(K.diagonal()).max() / max(abs(M.diagonal()).max(), 1e-300)
+    sigma = -SHIFT_RELATIVE * scale
+    neg, zero = inertia_negative(sp.csc_matrix(K) - sigma * sp.csc_matrix(M))
+    if neg or zero:
+        raise FEMError(f"{source}: K is not positive semi-definite: {neg + zero} eigenvalue(s) of K phi = w^2 M phi "
+                       f"below {sigma:.3g} rad^2/s^2 (Sturm count of K - sigma M by LDL^T inertia); expected none")
+    return sigma
+
+
 def solve_modes(K, M, n_modes: int, *, sigma_hz: float = 0.0, source: str = "K/M") -> tuple[np.ndarray, np.ndarray]:
     """Lowest ``n_modes`` of K φ = ω² M φ by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``).
 
@@ -195,6 +298,7 @@ def modal_set_from_km(K, M, dof_node, dof_index, node_ids, node_xyz_m, n_modes: 
     """Solve K/M for the lowest modes and build the ``ModalSet`` with participation factors."""
     if K.shape[0] != dof_node.size:
         raise FEMError(f"{source}: K/M have {K.shape[0]} DOF but the DOF map lists {dof_node.size}")
+    check_km(K, M, source=source)
     f, phi = solve_modes(K, M, n_modes, sigma_hz=sigma_hz, source=source)
     r = rigid_translation(dof_index)
     gamma = phi.T @ (M @ r)

@@ -2,7 +2,8 @@
 
 One frozen dataclass per schema section, built by ``from_config`` with the schema's defaults
 (:class:`imod.config.params.ConfigParams`): :class:`Structure` (the scalar keys of the section),
-:class:`StructureModel` (the parametric frame, ``model``) with one :class:`BeamSection` per member family,
+:class:`StructureModel` (the parametric frame, ``model``) with one :class:`BeamSection` per member family, or
+:class:`StructureFEM` (an external FE model, ``fem``),
 :class:`StructureTables` (I/O tables), :class:`WindLoadCase` (drag parameters per load case) and
 :class:`Reduction` (model-reduction steps). :mod:`imod.pipeline.structure` builds them from the config slices.
 """
@@ -306,7 +307,8 @@ class Reduction(ConfigParams):
 @dataclass(frozen=True)
 class Structure(ConfigParams):
     """Scalar keys of a telescope's ``structure`` section; its sub-sections have their own objects
-    (:class:`StructureModel`, :class:`StructureTables`, :class:`WindLoadCase`, :class:`Reduction`).
+    (:class:`StructureModel` or :class:`StructureFEM`, :class:`StructureTables`, :class:`WindLoadCase`,
+    :class:`Reduction`).
 
     Parameters
     ----------
@@ -323,7 +325,7 @@ class Structure(ConfigParams):
     """
 
     SECTION: ClassVar[str] = "telescopes.*.structure"
-    IGNORED: ClassVar[frozenset[str]] = frozenset({"model", "tables", "wind_load_cases", "reduction"})
+    IGNORED: ClassVar[frozenset[str]] = frozenset({"model", "fem", "tables", "wind_load_cases", "reduction"})
 
     altitude_deg: float
     fem_format: str
@@ -344,3 +346,105 @@ class Structure(ConfigParams):
     def dt_s(self) -> float:
         """Sample interval of the discrete plant [s]."""
         return 1.0 / self.sample_rate_hz
+
+
+#: file-name endings and the FE format they imply (``structure.fem.format`` absent)
+FEM_EXTENSIONS = {".uff": "uff", ".unv": "uff", ".rst": "ansys_rst", ".mtx": "matrix_market", ".nc": "netcdf"}
+#: formats whose files hold the modes themselves (no eigen-solution); the others hold K and M
+FEM_MODE_FORMATS = ("uff", "ansys_rst", "netcdf")
+
+
+@dataclass(frozen=True)
+class StructureFEM(_OptionalKeys):
+    """External FE model (``structure.fem``) read by the modal stage in place of the parametric frame.
+
+    Parameters
+    ----------
+    file : str
+        The FE file: UFF (``.uff``/``.unv``, datasets 15/2411 nodes and 55 normal modes), ANSYS binary result
+        (``.rst``), netCDF general format (``.nc``), or the stiffness file ``<prefix>.K.mtx`` of a Matrix Market
+        set (``<prefix>.M.mtx``, ``<prefix>.nodes.csv``, ``<prefix>.dofs.csv``; :mod:`imod.structure.fem_io`).
+    format : str or None
+        ``uff``, ``ansys_rst``, ``matrix_market`` or ``netcdf``; None: inferred from the extension of ``file``
+        (:data:`FEM_EXTENSIONS`).
+    units : str
+        Units of the file: ``SI`` (m, kg, s; N/m, N m/rad) is the only system accepted.
+    mode_count : int or None
+        Number of modes the file holds, declared by the user; required for the formats with modes
+        (:data:`FEM_MODE_FORMATS`): a file cut at a dataset boundary is otherwise indistinguishable from a whole one.
+    mass_matrix : str
+        Matrix Market mass matrix ``<prefix>.M.mtx`` (DOF map ``<prefix>.dofs.csv``) of a file with modes: the
+        modes are checked M-orthonormal against it and the participation factors come from it; empty: none.
+    groups : str
+        JSON file of named node lists (``{"M1": [1000, ...], ...}``); empty: none (Matrix Market: the set's
+        ``<prefix>.groups.json`` when it exists).
+    """
+
+    SECTION: ClassVar[str] = "telescopes.*.structure.fem"
+    OPTIONAL: ClassVar[tuple[str, ...]] = ("format", "mode_count")
+
+    file: str
+    format: str | None
+    units: str
+    mode_count: int | None
+    mass_matrix: str
+    groups: str
+
+    def __post_init__(self):
+        s = self.SECTION
+        check(isinstance(self.file, str) and self.file != "", s, "file", self.file, "a file path")
+        fmt = self.format
+        if fmt is None:
+            ext = self.file[self.file.rfind("."):].lower() if "." in self.file else ""
+            fmt = FEM_EXTENSIONS.get(ext)
+            check(fmt is not None, s, "format", None, f"a format, or a file whose extension is one of "
+                  f"{sorted(FEM_EXTENSIONS)} (file {self.file!r} has {ext or 'no extension'!r})")
+            object.__setattr__(self, "format", fmt)
+        check(fmt in ("uff", "ansys_rst", "matrix_market", "netcdf"), s, "format", fmt,
+              "one of uff, ansys_rst, matrix_market, netcdf")
+        check(fmt != "matrix_market" or self.file.endswith(".K.mtx"), s, "file", self.file,
+              "the stiffness file <prefix>.K.mtx of a Matrix Market set")
+        check(self.units == "SI", s, "units", self.units, "'SI' (m, kg, s)")
+        mc = self.mode_count
+        check(mc is None or (isinstance(mc, int) and not isinstance(mc, bool) and mc >= 1), s, "mode_count", mc,
+              "an integer >= 1")
+        check(fmt not in FEM_MODE_FORMATS or mc is not None, s, "mode_count", mc,
+              f"the number of modes the {fmt} file holds (a file cut at a dataset boundary loses modes silently)")
+
+    @property
+    def holds_modes(self) -> bool:
+        """True when the file holds the modes (UFF 55, ANSYS .rst, netCDF); False for a K/M set."""
+        return self.format in FEM_MODE_FORMATS
+
+    @property
+    def prefix(self) -> str:
+        """Matrix Market set prefix (``file`` without ``.K.mtx``); the file itself for the other formats."""
+        return self.file[: -len(".K.mtx")] if self.format == "matrix_market" else self.file
+
+    def input_files(self) -> list[str]:
+        """Every file the modal stage reads (the rule's inputs), relative as configured."""
+        if self.format == "matrix_market":
+            out = [self.prefix + e for e in (".K.mtx", ".M.mtx", ".nodes.csv", ".dofs.csv")]
+        else:
+            out = [self.file]
+        if self.mass_matrix:
+            out += [self.mass_matrix, mass_dof_map(self.mass_matrix)]
+        if self.groups:
+            out.append(self.groups)
+        return out
+
+
+def mass_dof_map(mass_matrix: str) -> str:
+    """DOF map ``<prefix>.dofs.csv`` of a mass-matrix file ``<prefix>.M.mtx``.
+
+    Parameters
+    ----------
+    mass_matrix : str
+        Path of the Matrix Market mass matrix, ending ``.M.mtx``.
+
+    Returns
+    -------
+    str
+    """
+    stem = mass_matrix[: -len(".M.mtx")] if mass_matrix.endswith(".M.mtx") else mass_matrix.rsplit(".", 1)[0]
+    return stem + ".dofs.csv"
