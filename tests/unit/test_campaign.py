@@ -170,3 +170,46 @@ def test_runtime_table(tmp_path):
     assert [r["rule"] for r in rows] == ["vinci", "drs"]
     assert rows[0]["jobs"] == 2 and rows[0]["total_s"] == 4.0 and rows[0]["mean_s"] == 2.0
     assert rows[0]["max_s"] == 3.0 and rows[0]["max_rss_mb"] == 101.0
+
+
+# ------------------------------------------------------------------------------- size cap (issue 15)
+def test_campaign_larger_than_the_cap_is_refused_before_expanding():
+    # 10^6 cases: refused from the axis lengths alone (expanding them would take hours and gigabytes)
+    grid = {"source.magnitude_k": [round(0.001 * i, 3) for i in range(1000)],
+            "atmosphere.r0_m": [round(0.5 + 0.001 * i, 3) for i in range(1000)]}
+    with pytest.raises(ConfigError) as exc:
+        camp(grid=grid)
+    msg = str(exc.value)
+    assert "1000000 cases (magnitude_k 1000 x r0_m 1000 x replicates 1)" in msg
+    assert "'campaign.max_cases' = 2000" in msg and "set campaign.max_cases explicitly" in msg
+    with pytest.raises(ConfigError) as exc:
+        camp(grid=grid, max_cases=1_000_000)
+    assert "'campaign.max_cases' = 1000000: expected a value <= 100000" in str(exc.value)
+
+
+def test_cap_counts_list_entries_and_replicates_and_the_override_raises_it():
+    spec = {"grid": {"atmosphere.r0_m": [0.7, 0.9, 1.1]}, "replicates": 2,
+            "list": [{"name": "ft", "control.fringe_tracking": True},
+                     {"name": "noft", "control.fringe_tracking": False}]}
+    with pytest.raises(ConfigError) as exc:
+        camp(max_cases=11, **spec)
+    assert "12 cases (r0_m 3 x list 2 x replicates 2)" in str(exc.value) and "= 11" in str(exc.value)
+    assert len(camp(max_cases=12, **spec).resolved) == 12
+
+
+def test_per_section_resolution_equals_whole_config_validation():
+    # resolve_cases validates only the sections a case touches and shares the others: the same configs as
+    # validating every merged case as a whole
+    from imod.campaign.expansion import nested
+    from imod.config.cases import canonical, deep_merge, validate
+
+    c = camp(grid={"atmosphere.r0_m": [0.7, 1.1], "vinci.n_scans": [2, 3]}, replicates=2,
+             list=[{"name": "a", "control.fringe_tracking": True, "control.tiptilt.gain": 0.2}])
+    case_schema = copy.deepcopy(SCHEMA)
+    case_schema["required"] = [k for k in SCHEMA["required"] if k != "cases"]
+    del case_schema["properties"]["cases"]
+    base = validate({**c.config, "cases": {"x": {}}}, SCHEMA)
+    base = {k: v for k, v in base.items() if k != "cases"}
+    for name, assign in c.assignments.items():
+        whole = canonical(validate(deep_merge(base, nested(assign)), case_schema, prefix=f"cases.{name}"))
+        assert c.resolved[name] == whole

@@ -3,6 +3,7 @@ import yaml
 
 from imod.campaign.expansion import expand_campaign
 from imod.config.cases import ConfigError, is_integrated, resolve_cases
+from imod.config.schema import load_yaml
 from imod.provenance import code_digest
 
 
@@ -19,6 +20,10 @@ _OVERRIDE = workflow.config_settings.overwrite_config or {}
 if "cases" in _OVERRIDE:
     config["cases"] = _OVERRIDE["cases"]
 try:
+    # Snakemake parses the config files itself with plain PyYAML, which keeps the last of two equal keys without a
+    # word; re-reading them with imod's loader refuses duplicated keys (file and line named).
+    for _path in workflow.configfiles:
+        load_yaml(_path)
     if config.get("campaign"):
         CAMPAIGN = expand_campaign(config, SCHEMA, root=".", overrides=workflow.config_settings.overwrite_config)
         CASES = CAMPAIGN.resolved
@@ -80,3 +85,14 @@ def integrated_types(cfg):
 def get_telescope_params(wildcards):
     """Telescope-type slice (cases cannot override telescopes, so any case's copy is the base)."""
     return next(iter(CASES.values()))["telescopes"][wildcards.telescope]
+
+
+def case_mem_mb(stage, floor_mb):
+    """``resources: mem_mb`` of a per-case rule: the estimated peak of the stage for the case's sizes
+    (imod.config.resources.stage_mem_mb, measured model with a 1.2 margin), never below ``floor_mb``."""
+    from imod.config.resources import stage_mem_mb
+
+    def mem_mb(wildcards):
+        return max(int(floor_mb), stage_mem_mb(CASES[wildcards.case]).get(stage, 0))
+
+    return mem_mb

@@ -18,7 +18,7 @@ rule closed_loop:
     # (results/benchmarks/closed_loop/ut_pair.tsv); serial by nature
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=case_mem_mb("closed_loop", 2000),
         runtime=15,
     script:
         "../scripts/closed_loop.py"

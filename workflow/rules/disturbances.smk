@@ -17,7 +17,7 @@ rule disturbances:
     # single-threaded numpy (OPENBLAS_NUM_THREADS=1), 4x memory margin for longer series
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=case_mem_mb("disturbances", 1000),
         runtime=15,
     script:
         "../scripts/disturbances.py"

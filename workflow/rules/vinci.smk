@@ -19,7 +19,7 @@ rule vinci:
     # polychromatic frames of a batch (96 channels x 2560 frames): ~2 s, ~160 MB measured
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=case_mem_mb("vinci", 1000),
         runtime=15,
     script:
         "../scripts/vinci.py"
@@ -42,7 +42,7 @@ rule vinci_fits:
     # FITS tables of a few thousand rows: ~1 s, ~150 MB
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=case_mem_mb("vinci_fits", 1000),
         runtime=10,
     script:
         "../scripts/vinci_fits.py"

@@ -5,9 +5,20 @@ Method (physics.md section 1.5 [derived]): on the rfft grid f_k = k df, df = fs 
     X_k = L_k (0.5 sqrt(df)) (a_k + i b_k),     a_k, b_k ~ N(0, 1) per channel      ("gaussian")
     x   = irfft(N X, n=N)                        (time dependence exp(+2 pi i f t))
 
-with L_k L_k^H = S_k, the one-sided cross-spectral matrix at f_k. L_k = U_k sqrt(max(Lambda_k, 0)) from the
-eigen-decomposition S_k = U_k Lambda_k U_k^H (negative eigenvalues from rounding are clipped to 0, so
-rank-deficient matrices, e.g. fully coherent channels, are handled). The DC bin is set to 0 (the series
+with L_k L_k^H = S_k, the one-sided cross-spectral matrix at f_k. The colouring factor is canonical and
+continuous in S_k (:func:`colouring_factor`): with D_k = diag(S_k)^(1/2) and the coherence matrix
+C_k = D_k^-1 S_k D_k^-1 (unit diagonal), L_k = D_k g(C_k), where g(C) = U g(Lambda) U^H is the principal square
+root of C through its eigen-decomposition C = U Lambda U^H. g(C) does not depend on which eigenvectors the
+eigen-solver returns inside a (nearly) degenerate eigenspace, so a 1e-15 relative change of S_k, or another
+LAPACK build, changes the series at the rounding level only (the eigenvector factor U sqrt(Lambda) used before
+could turn by an arbitrary angle inside such a subspace: 2e-3 relative change of the series for a 1e-15 change
+of the matrix). Below ``COHERENCE_FLOOR`` (tau = 1e-10, in units of the unit-diagonal C) the root is continued
+linearly, g(lambda) = lambda / sqrt(tau) (g(lambda) = sqrt(lambda) above, 0 for lambda < 0 from rounding):
+sqrt is not Lipschitz at 0 (a rank-deficient matrix, e.g. fully coherent channels, moved by delta would move the
+series by sqrt(delta)); with the floor the factor is Lipschitz with constant 1 / (2 sqrt(tau)) = 5e4, and the
+power of a coherence eigen-component below tau (a coherence deficit 1 - rho < 1e-10, which double precision
+resolves to ~1e-6 relative only) is reduced to lambda^2 / tau: at most tau / 4 = 2.5e-11 of the channel power.
+The DC bin is set to 0 (the series
 has zero mean). For even N the Nyquist bin must be real: it uses the real part (co-spectrum) of S and a
 real draw X = L sqrt(df) a, so that it carries S df like every other bin. Hence
 
@@ -15,7 +26,7 @@ real draw X = L sqrt(df) a, so that it carries S df like every other bin. Hence
 
 and for ``method="random_phase"`` with one channel the realised variance equals it exactly (amplitude
 sqrt(S_k df / 2), uniform phase; random sign at Nyquist). With several channels ``random_phase`` draws a
-unit-modulus phasor per eigen-component (exact in expectation).
+unit-modulus phasor per channel, coloured by L_k (exact in expectation; exact per channel for a diagonal S_k).
 
 The cross-spectrum convention is W_ij(f) = 2 integral E[x_i(t + tau) x_j(t)] exp(-2 pi i f tau) dtau, the
 one used by :mod:`imod.atmosphere.spectra`.
@@ -35,10 +46,12 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-__all__ = ["frequency_grid", "synthesize", "welch_psd"]
+__all__ = ["COHERENCE_FLOOR", "colouring_factor", "frequency_grid", "synthesize", "welch_psd"]
 
 _METHODS = ("gaussian", "random_phase")
-_EIGH_CHUNK = 2**17  # frequencies per eigen-decomposition batch (bounds temporary memory)
+_EIGH_CHUNK = 2**15  # frequencies per factorisation batch (bounds temporary memory: ~6 arrays of chunk n_ch^2 x 16 B)
+#: eigenvalue of the unit-diagonal coherence matrix below which the square root is continued linearly (see above)
+COHERENCE_FLOOR = 1e-10
 
 
 def _as_generator(rng) -> np.random.Generator:
@@ -162,13 +175,46 @@ def synthesize(psd_matrix, *, sample_rate_hz: float, n_samples: int, rng,
     stop = f.size - 1 if nyquist else f.size
     for start in range(1, stop, _EIGH_CHUNK):
         sl = slice(start, min(start + _EIGH_CHUNK, stop))
-        Sk = np.asarray(S[sl], dtype=complex)
-        lam, U = np.linalg.eigh(0.5 * (Sk + np.conj(np.swapaxes(Sk, 1, 2))))
-        X[sl] = np.einsum("kij,kj->ki", U, np.sqrt(np.clip(lam, 0.0, None)) * c[sl])
+        L = colouring_factor(np.asarray(S[sl], dtype=complex))
+        X[sl] = np.einsum("kij,kj->ki", L, c[sl])
     if nyquist:
-        lam, U = np.linalg.eigh(np.real(np.asarray(S[-1])))
-        X[-1] = U @ (np.sqrt(np.clip(lam, 0.0, None)) * np.real(c[-1]))
+        L = colouring_factor(np.real(np.asarray(S[-1:])))
+        X[-1] = np.einsum("kij,kj->ki", L, np.real(c[-1:]))[0]
     return np.fft.irfft(n * X.T, n=n, axis=-1)
+
+
+def colouring_factor(S) -> np.ndarray:
+    """Canonical colouring factor L (L L^H = S) of Hermitian PSD matrices, continuous in S.
+
+    L = D g(C) with D = diag(S)^(1/2), C = D^-1 S D^-1 (unit diagonal; a channel of zero power has a zero row
+    and column) and g(C) = U g(Lambda) U^H the principal square root of C, continued linearly below
+    :data:`COHERENCE_FLOOR` (see the module docstring). The result does not depend on the eigenvectors chosen
+    inside degenerate eigenspaces, is invariant to the scale (units) of each channel, and equals
+    diag(sqrt(S_ii)) for a diagonal S (to rounding). Products are evaluated with ``numpy.einsum`` (no BLAS call), so the
+    result does not depend on the number of BLAS threads.
+
+    Parameters
+    ----------
+    S : array_like, shape (n_freq, n_ch, n_ch)
+        Hermitian positive semi-definite (cross-)spectral matrices [unit2 Hz-1] (real or complex); the
+        Hermitian part is used, negative diagonal entries from rounding count as 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_freq, n_ch, n_ch)
+        L [unit Hz-1/2] with L L^H = S up to the floor (relative deficit of a channel's power <= 2.5e-11
+        n_ch); real for real S.
+    """
+    S = np.asarray(S)
+    H = 0.5 * (S + np.conj(np.swapaxes(S, 1, 2)))
+    d = np.sqrt(np.clip(np.real(np.einsum("kii->ki", H)), 0.0, None))
+    inv = np.divide(1.0, d, out=np.zeros_like(d), where=d > 0)
+    C = inv[:, :, None] * H * inv[:, None, :]
+    lam, U = np.linalg.eigh(C)
+    lam = np.clip(lam, 0.0, None)
+    g = np.where(lam >= COHERENCE_FLOOR, np.sqrt(lam), lam / np.sqrt(COHERENCE_FLOOR))
+    root = np.einsum("kij,kj,klj->kil", U, g, np.conj(U))
+    return d[:, :, None] * root
 
 
 def welch_psd(x, sample_rate_hz: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:

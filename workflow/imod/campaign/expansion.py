@@ -15,6 +15,7 @@ A campaign is a config with a ``campaign:`` section (``config/campaigns/<name>.y
         - {name: no_ft, control.fringe_tracking: false}
       replicates: 3                 # Monte-Carlo replicates: replicate r adds r to every seed in seed_keys
       labels: {atmosphere.r0_m: r0} # short names of axes in case names
+      max_cases: 2000               # cap on the number of cases (default 2000), checked before expanding
 
 Every case is a set of dotted-key assignments; its name is built from the axis labels and values only
 (``example__r0_0p7__magnitude_m1p39__rep0``), so it does not depend on the position of a value in its list:
@@ -34,6 +35,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -359,6 +361,44 @@ def _list_entries(entries: list, labels: dict[str, str], schema: dict) -> list[t
     return out
 
 
+def check_size(name: str, axes: list[Axis], n_entries: int, replicates: int, max_cases: int) -> int:
+    """Number of cases a campaign expands to, counted without expanding; refuse more than ``max_cases``.
+
+    Parameters
+    ----------
+    name : str
+        Campaign name (for the message).
+    axes : list of Axis
+        The grid axes.
+    n_entries : int
+        Entries of ``campaign.list`` (0: none; the grid is crossed with them).
+    replicates : int
+        ``campaign.replicates``.
+    max_cases : int
+        ``campaign.max_cases``, the cap [cases].
+
+    Returns
+    -------
+    int
+        The number of cases (product of the axis lengths, list entries and replicates).
+
+    Raises
+    ------
+    ConfigError
+        Naming the count, its factors, the cap and the key that raises it.
+    """
+    factors = [len(ax.values) for ax in axes] + [max(n_entries, 1), replicates]
+    count = math.prod(factors)
+    if count > max_cases:
+        detail = " x ".join([f"{ax.label} {len(ax.values)}" for ax in axes]
+                            + ([f"list {n_entries}"] if n_entries else []) + [f"replicates {replicates}"])
+        raise ConfigError(f"campaign '{name}': {count} cases ({detail}) exceed the cap config key "
+                          f"'campaign.max_cases' = {max_cases}; planning costs ~11 ms and ~0.14 MB per case "
+                          "(Snakemake's DAG of 6 jobs per case: 10^4 cases ~2 min and ~1.5 GB): set "
+                          "campaign.max_cases explicitly (at most 100000) to plan more, or make the grid smaller")
+    return count
+
+
 def expand_campaign(config: dict, schema: dict, *, root: str | os.PathLike = ".",
                     overrides: dict | None = None) -> Campaign:
     """Expand the ``campaign:`` section of ``config`` into named, validated cases.
@@ -424,6 +464,7 @@ def expand_campaign(config: dict, schema: dict, *, root: str | os.PathLike = "."
             raise ConfigError(f"campaign '{name}': {clash} are both swept and replicate seeds "
                               "(campaign.seed_keys); drop them from one of the two")
 
+    check_size(name, axes, len(entries), replicates, spec["max_cases"])
     # the base with defaults, to read the seeds replicates offset
     base_filled = validate({**raw, "cases": {"base": {}}}, schema, prefix="")
     assignments: dict[str, dict[str, Any]] = {}

@@ -14,8 +14,16 @@ from typing import Any
 import jsonschema
 import yaml
 
-__all__ = ["ConfigError", "deep_merge", "fill_defaults", "load_yaml", "non_finite_numbers", "resolve_ref",
-           "validate"]
+__all__ = ["PATTERN_WORDS", "ConfigError", "deep_merge", "fill_defaults", "load_yaml", "non_finite_numbers",
+           "resolve_ref", "validate"]
+
+
+#: plain words for the schema's name patterns (shown in the messages)
+PATTERN_WORDS = {
+    "^[A-Za-z0-9_]+$": "letters A-Z a-z, digits 0-9 and '_' only: names are Snakemake wildcards in result paths "
+                       "such as results/cases/{case}/ (wildcard_constraints [A-Za-z0-9_]+); no spaces, '-' or '.'",
+    "^[!-~]([ -~]*[!-~])?$": "printable ASCII (space to '~'), no leading or trailing blank: FITS header values",
+}
 
 
 class ConfigError(ValueError):
@@ -45,10 +53,27 @@ def load_yaml(path: str | os.PathLike) -> dict:
         raise ConfigError(f"config file not found: {path}")
     try:
         with path.open() as fh:
-            data = yaml.safe_load(fh)
+            data = yaml.load(fh, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of config sections, got {type(data).__name__}")
     return data or {}
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader refusing a key given twice in one mapping (plain PyYAML silently keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark,
+                    f"found duplicate key {key!r} (first given on line {seen[key] + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
 
 
 def deep_merge(base: dict, override: dict) -> dict:
@@ -164,9 +189,14 @@ def _describe(error: jsonschema.ValidationError, prefix: str) -> str:
     expectation = error.message
     words = {"minimum": ">=", "exclusiveMinimum": ">", "maximum": "<=", "exclusiveMaximum": "<",
              "type": "of type", "enum": "one of", "pattern": "matching the pattern",
-             "minItems": "with at least this many items:", "maxItems": "with at most this many items:"}
+             "minItems": "with at least this many items:", "maxItems": "with at most this many items:",
+             "minLength": "with at least this many characters:", "maxLength": "with at most this many characters:"}
     if error.validator in words:
         expectation = f"expected a value {words[error.validator]} {error.validator_value!r}"
+    if error.validator == "pattern" and error.validator_value in PATTERN_WORDS:
+        expectation += f" ({PATTERN_WORDS[error.validator_value]})"
+    if error.validator == "pattern" and list(error.schema_path)[-2:-1] == ["propertyNames"]:
+        return f"config key '{key}': the name {value!r} is not allowed: {expectation}"
     text = f"config key '{key}' = {value!r}: {expectation}"
     if desc:
         text += f" ({desc})"
