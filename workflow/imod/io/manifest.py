@@ -100,12 +100,22 @@ def manifest(root: str | Path) -> dict[str, dict | str]:
     -------
     dict of str to (dict or str)
         POSIX path relative to ``root`` -> :func:`artefact_digest` of that file, for the compared file types.
+
+    Raises
+    ------
+    imod.io.errors.ArtefactError
+        If an artefact cannot be read (named, with its producing rule and the cure).
     """
     root = Path(root)
     out = {}
     for p in sorted(root.rglob("*")):
         if p.is_file() and ".snakemake" not in p.parts and "logs" not in p.parts and "benchmarks" not in p.parts:
-            d = artefact_digest(p)
+            try:
+                d = artefact_digest(p)
+            except (OSError, ValueError, KeyError, RuntimeError, TypeError) as exc:
+                from imod.io.errors import ArtefactError
+
+                raise ArtefactError(p, f"cannot digest it ({type(exc).__name__}: {exc})") from exc
             if d is not None:
                 out[p.relative_to(root).as_posix()] = d
     return out

@@ -24,6 +24,8 @@ import xarray as xr
 
 from imod import __version__
 from imod.io.atomic import atomic_path
+from imod.io.errors import ArtefactError, file_kind
+from imod.io.producers import cure
 
 DIMENSIONS = (
     "time", "frame", "scan", "arm", "baseline", "axis", "frequency", "wavelength", "polarization",
@@ -118,13 +120,56 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike, *, title: str, config
         out.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
 
 
-def read_dataset(path: str | os.PathLike) -> xr.Dataset:
-    """Read a netCDF artefact fully into memory (the file is closed on return).
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _hdf5_eof(head: bytes) -> int | None:
+    """End-of-file address recorded in an HDF5 superblock at offset 0 (None when not parseable)."""
+    if not head.startswith(_HDF5_SIGNATURE) or len(head) < 64:
+        return None
+    version = head[8]
+    if version in (0, 1):
+        size_offsets = head[13]
+        start = 24 + (4 if version == 1 else 0) + 2 * size_offsets
+    elif version in (2, 3):
+        size_offsets = head[9]
+        start = 12 + 2 * size_offsets
+    else:
+        return None
+    if size_offsets not in (2, 4, 8) or len(head) < start + size_offsets:
+        return None
+    return int.from_bytes(head[start:start + size_offsets], "little")
+
+
+def _diagnose(path: Path) -> str:
+    """What is wrong with a netCDF file that the library cannot open (size, signature, truncation)."""
+    size = path.stat().st_size
+    if size == 0:
+        return "empty file (0 bytes): truncated netCDF/HDF5 artefact"
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    if head.startswith(_HDF5_SIGNATURE):
+        eof = _hdf5_eof(head)
+        if eof is not None and eof > size:
+            return f"truncated netCDF/HDF5 file: {size} bytes on disk, its superblock says {eof} bytes"
+        return f"corrupt netCDF/HDF5 file ({size} bytes)"
+    if head.startswith((b"CDF\x01", b"CDF\x02", b"CDF\x05")):
+        return f"corrupt or truncated classic netCDF file ({size} bytes)"
+    kind = file_kind(path)
+    seen = f"{kind}, " if kind else ""
+    return (f"not a netCDF file ({seen}{size} bytes starting {head[:16]!r}); expected the netCDF-4/HDF5 signature "
+            f"{_HDF5_SIGNATURE!r}")
+
+
+def read_dataset(path: str | os.PathLike, *, variables: Any = None) -> xr.Dataset:
+    """Read a netCDF artefact fully into memory (the file is closed on return), checking it is sound.
 
     Parameters
     ----------
     path : str or path-like
         The netCDF file.
+    variables : sequence of str or dict, optional
+        Variables the caller needs (see :func:`require_variables`); checked after reading.
 
     Returns
     -------
@@ -134,13 +179,55 @@ def read_dataset(path: str | os.PathLike) -> xr.Dataset:
     Raises
     ------
     FileNotFoundError
-        If ``path`` is not a file.
+        If ``path`` is not a file (the message names the rule that makes it, for an artefact).
+    imod.io.errors.ArtefactError
+        If the file is empty, truncated, corrupt or not netCDF, or lacks one of ``variables``: the message names
+        the file, what is wrong, the producing rule and the cure (``snakemake --forcerun <rule>``).
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"netCDF artefact not found: {path}")
-    with xr.open_dataset(path, engine="netcdf4") as ds:
-        return ds.load()
+        what = "is a directory, not a netCDF file" if path.is_dir() else "not found"
+        raise FileNotFoundError(f"netCDF artefact {path} {what}. {cure(path)[1]}")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            out = ds.load()
+    except (OSError, ValueError, KeyError, RuntimeError, IndexError, TypeError) as exc:
+        raise ArtefactError(path, f"{_diagnose(path)} ({type(exc).__name__}: {exc})") from exc
+    if variables is not None:
+        require_variables(out, variables, path)
+    return out
+
+
+def require_variables(ds: xr.Dataset, names: Any, path: str | os.PathLike | None = None) -> None:
+    """Raise one :class:`~imod.io.errors.ArtefactError` listing what of ``names`` ``ds`` (read from ``path``) lacks.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The dataset read back.
+    names : sequence of str or dict
+        The variables (data variables or coordinates) needed; a dict maps a name to the dimensions it must have
+        (a tuple of names, in order) or to None for any.
+    path : str or path-like, optional
+        The file ``ds`` was read from (named in the message, with its producing rule and the cure); by default the
+        ``source`` that :func:`read_dataset` leaves in ``ds.encoding`` (none for a dataset built in memory).
+
+    Raises
+    ------
+    imod.io.errors.ArtefactError
+        If a variable is missing or has other dimensions than required.
+    """
+    wanted = dict(names) if isinstance(names, dict) else dict.fromkeys([names] if isinstance(names, str) else names)
+    have = set(map(str, ds.variables))
+    problems = []
+    missing = [n for n in wanted if n not in have]
+    if missing:
+        problems.append(f"variable(s) {missing} missing (it has {sorted(have)})")
+    for n, dims in wanted.items():
+        if dims is not None and n in have and tuple(ds[n].dims) != tuple(dims):
+            problems.append(f"variable {n!r} has dims {tuple(ds[n].dims)}, expected {tuple(dims)}")
+    if problems:
+        raise ArtefactError(path if path is not None else ds.encoding.get("source"), "; ".join(problems))
 
 
 def provenance(ds: xr.Dataset) -> dict:
