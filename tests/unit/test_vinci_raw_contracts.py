@@ -395,3 +395,12 @@ def test_corrupt_data_caught_by_the_datasum(good, tmp_path):
     corrupt = tmp_path / "corrupt.fits"
     corrupt.write_bytes(bytes(data))
     _fails(corrupt, "truncated or corrupt FITS: HDU IMAGING_DATA data do not match its DATASUM", USER_CURE)
+
+
+def test_png_at_a_fits_path_named_as_png(tmp_path):
+    from imod.vinci.fits import VinciFormatError, read_vinci_raw
+
+    p = tmp_path / "obs.fits"
+    p.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(5000))
+    with pytest.raises(VinciFormatError, match=r"obs\.fits: not a readable FITS file: it is a PNG image, not FITS"):
+        read_vinci_raw(p)

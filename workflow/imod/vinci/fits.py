@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from imod import __version__
 from imod.io.atomic import atomic_path
+from imod.io.errors import file_kind
 
 __all__ = ["EXPTIME_TOLERANCE", "FRAME_PERIOD_TOLERANCE", "FRAME_TYPES", "MAX_ABS_ADU", "MAX_ABS_OPD_M",
            "MAX_RAW_BYTES", "MJD_RANGE_D", "PROPOSAL_KEYWORDS", "REGION_ALIASES", "REGION_NAMES",
@@ -725,8 +726,12 @@ def _open_hdul(path: Path) -> fits.HDUList:
             hdul.close()
         size = path.stat().st_size
         block = "" if size % 2880 == 0 else ", not a multiple of the 2880-byte FITS block"
-        raise VinciFormatError(f"{path}: not a readable FITS file: truncated or corrupt FITS (file size {size} "
-                               f"bytes{block}; {type(exc).__name__}: {exc})") from exc
+        kind = file_kind(path)
+        if kind and "FITS" not in kind:
+            what = f"it is {kind}, not FITS (file size {size} bytes)"
+        else:
+            what = f"truncated or corrupt FITS (file size {size} bytes{block})"
+        raise VinciFormatError(f"{path}: not a readable FITS file: {what}; {type(exc).__name__}: {exc}") from exc
     return hdul
 
 
