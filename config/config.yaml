@@ -26,7 +26,7 @@ telescopes:
   UT:
     kind: UT
     # Effective pupil 8.0 m (UT1-3) with central obscuration 1.116 m (ratio 0.1395): ERIS pupil document
-    # VLT-SPE-AES-11310-0006 as used by hcipy make_vlt_aperture (physics.md section 4.2).
+    # VLT-SPE-AES-11310-0006 as used by hcipy make_vlt_aperture (docs/physics.md §4.2).
     aperture_diameter_m: 8.0
     central_obscuration_ratio: 0.1395
     exit_pupil_diameter_m: 0.018          # same 18 mm laboratory pupil for every arm (paper Fig. 1)
@@ -67,15 +67,15 @@ telescopes:
         fork_half_width_m: 5.5            # assumption
         centerpiece_radius_m: 4.6         # assumption (just outside the 8.2 m M1)
         m1_diameter_m: 8.2                # ESO: 8.2 m Zerodur meniscus
-        m1_radius_of_curvature_m: 28.8    # physics.md 4.2 (R = -28.8 m, f = 14.4 m)
+        m1_radius_of_curvature_m: 28.8    # docs/physics.md §4.2 (R = -28.8 m, f = 14.4 m)
         m1_below_axis_m: 2.0              # assumption
         m1_cell_depth_m: 0.8              # assumption
         m3_above_m1_m: 2.0                # assumption (M3 tower top near the altitude axis)
         m3_radius_m: 0.5                  # ~ M3 1.24 x 0.86 m ellipse half size (assumption)
         top_ring_radius_m: 1.8            # assumption
         top_ring_above_m1_m: 12.9         # assumption (0.5 m above M2)
-        m2_above_m1_m: 12.4               # physics.md 4.2: M1-M2 ~ 12.4 m
-        m2_diameter_m: 1.12               # physics.md 4.2
+        m2_above_m1_m: 12.4               # docs/physics.md §4.2: M1-M2 ~ 12.4 m
+        m2_diameter_m: 1.12               # docs/physics.md §4.2
         m1_mass_kg: 23000.0               # ESO: M1 ~ 23 t (8.2 m x 175 mm Zerodur)
         m1_cell_mass_kg: 10000.0          # actuators, equipment lumped on the cell grid (assumption)
         m2_mass_kg: 42.0                  # beryllium M2 (assumption, order of the published ~40 kg)
@@ -98,7 +98,7 @@ telescopes:
           m3_tower: {outer_diameter_m: 0.6, wall_m: 0.02}
           serrurier: {outer_diameter_m: 0.3, wall_m: 0.01}
           top_ring: {outer_diameter_m: 0.5, wall_m: 0.015}
-          spider: {shape: rectangle, width_m: 0.04, height_m: 0.4}   # 40 mm vanes (physics.md 4.2)
+          spider: {shape: rectangle, width_m: 0.04, height_m: 0.4}   # 40 mm vanes (docs/physics.md §4.2)
       tables:
         loads: data/structure/UT_loads.csv
         mirrors: data/structure/UT_mirrors.csv
@@ -123,7 +123,7 @@ telescopes:
         psd_outputs: [M1_ty, M2_ty, M3_ty]
   AT:
     kind: AT
-    aperture_diameter_m: 1.8              # ESO: 1.8 m Auxiliary Telescopes (physics.md section 4.2)
+    aperture_diameter_m: 1.8              # ESO: 1.8 m Auxiliary Telescopes (docs/physics.md §4.2)
     central_obscuration_ratio: 0.066667   # data/optics/AT.yaml: M2 clear aperture 0.12 m / 1.8 m (checked at pupil_field)
     exit_pupil_diameter_m: 0.018
     pupil_grid_points: 128
@@ -216,12 +216,12 @@ telescopes:
 
 # Site disturbances of the telescope structures (imod.structure.loads; paper Sect. 3.2.2). The paper's
 # values ("rule-of-thumb calculations") are not published: these are stated assumptions within the ranges of
-# ../shared/reference/physics.md section 2 (Zago 1995 ESO enclosure studies).
+# docs/physics.md §2 (Zago 1995 ESO enclosure studies).
 wind:
-  air_density_kg_m3: 0.91               # Paranal 2635 m, 743 hPa, 283 K (physics.md 2.2, derived)
+  air_density_kg_m3: 0.91               # Paranal 2635 m, 743 hPa, 283 K (docs/physics.md §2.2, derived)
   mean_speed_m_s: 10.0                  # at the telescope inside the open enclosure (assumption; VLT limit 12-18 m/s outside)
-  turbulence_intensity: 0.15            # assumption (physics.md 2.2: 0.1-0.2)
-  length_scale_m: 5.0                   # inside an enclosure L_u ~ a few m (physics.md 2.2; assumption)
+  turbulence_intensity: 0.15            # assumption (docs/physics.md §2.2: 0.1-0.2)
+  length_scale_m: 5.0                   # inside an enclosure L_u ~ a few m (docs/physics.md §2.2; assumption)
   admittance: true                      # Vickery aerodynamic admittance
   seed: 21
 seismic:
@@ -257,11 +257,11 @@ observation:
 
 atmosphere:
   r0_m: 1.1                               # paper: r0 = 1.1 m at 2.2 um (0.55" seeing at 500 nm)
-  r0_wavelength_m: 2.2e-6                 # physics.md section 0: r0 = 1.1 m is the K-band value
+  r0_wavelength_m: 2.2e-6                 # docs/physics.md §0: r0 = 1.1 m is the K-band value
   wind_speed_m_s: 11.6                    # paper: mean wind speed (tau0 = 5 ms at 500 nm)
   wind_azimuth_deg: 45.0                  # assumption: the paper gives no direction; oblique to the baseline
   outer_scale_m: null                     # paper: Kolmogorov statistics (L0 -> infinity)
-  min_series_duration_s: 65.0             # periodic series >> 1/f1 = 1/(0.2 V/B) ~ 25 s (physics.md 1.2)
+  min_series_duration_s: 65.0             # periodic series >> 1/f1 = 1/(0.2 V/B) ~ 25 s (docs/physics.md §1.2)
   seed: 20020822
   phase_screen:                           # integrated-model cases only (imod.atmosphere.phasescreen)
     max_noll: 37                          # issue 6 / paper: higher-order modes up to N = 37
@@ -291,13 +291,13 @@ control:
     latency_samples: 1
     gain: 0.0                             # issue 6: zero gain by default, as at the real VLTI
   delay_line:
-    piezo_frequency_hz: 300.0             # assumption (physics.md 4.2: no public transfer function)
+    piezo_frequency_hz: 300.0             # assumption (docs/physics.md §4.2: no public transfer function)
     piezo_damping: 0.7
     carriage_bandwidth_hz: 2.0
   fringe_sensor:                          # FINITO, H band (Gai et al. 2003)
     wavelength_m: 1.65e-6
     bandwidth_m: 0.30e-6
-    sample_rate_hz: 1000.0                # physics.md 4.2: "of order 1 kHz" [unverified]
+    sample_rate_hz: 1000.0                # docs/physics.md §4.2: "of order 1 kHz" [unverified]
     latency_samples: 1
     throughput: 0.02                      # assumption; excludes the fibre injection (single_mode_coupling)
     visibility: 0.8

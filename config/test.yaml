@@ -36,7 +36,7 @@ observation:
 
 atmosphere:
   r0_m: 1.1                               # paper: r0 = 1.1 m at 2.2 um (0.55" seeing at 500 nm)
-  r0_wavelength_m: 2.2e-6                 # physics.md section 0: r0 = 1.1 m is the K-band value
+  r0_wavelength_m: 2.2e-6                 # docs/physics.md §0: r0 = 1.1 m is the K-band value
   wind_speed_m_s: 11.6                    # paper: mean wind speed (tau0 = 5 ms at 500 nm)
   wind_azimuth_deg: 45.0                  # assumption: the paper gives no direction; oblique to the baseline
   outer_scale_m: null                     # paper: Kolmogorov statistics (L0 -> infinity)
@@ -51,13 +51,13 @@ control:
   acquisition: true
   seed: 7
   delay_line:
-    piezo_frequency_hz: 300.0             # assumption (physics.md 4.2: no public transfer function)
+    piezo_frequency_hz: 300.0             # assumption (docs/physics.md §4.2: no public transfer function)
     piezo_damping: 0.7
     carriage_bandwidth_hz: 2.0
   fringe_sensor:                          # FINITO, H band (Gai et al. 2003)
     wavelength_m: 1.65e-6
     bandwidth_m: 0.30e-6
-    sample_rate_hz: 1000.0                # physics.md 4.2: "of order 1 kHz" [unverified]
+    sample_rate_hz: 1000.0                # docs/physics.md §4.2: "of order 1 kHz" [unverified]
     latency_samples: 1
     throughput: 0.02
     visibility: 0.8

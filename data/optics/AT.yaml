@@ -1,5 +1,5 @@
 # VLTI Auxiliary Telescope (AT): afocal Mersenne telescope compressing 1.8 m to the 80 mm VLTI beam (factor 22.5,
-# physics.md 4.2 [P]), Coude flats, then the common path. [A] stated assumption; [D] derived.
+# docs/physics.md §4.2 [P]), Coude flats, then the common path. [A] stated assumption; [D] derived.
 name: AT
 entrance_pupil:
   diameter_m: 1.8            # [P] 1.8 m ATs

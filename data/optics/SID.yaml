@@ -1,5 +1,5 @@
 # VLTI test siderostat (SID): flat siderostat + beam compressor to the 80 mm VLTI beam, then the common path.
-# [C] config.yaml: 35 cm effective aperture (Le Bouquin et al. 2004); [P] physics.md 4.2; [A] stated assumption.
+# [C] config.yaml: 35 cm effective aperture (Le Bouquin et al. 2004); [P] docs/physics.md §4.2; [A] stated assumption.
 name: SID
 entrance_pupil:
   diameter_m: 0.35           # [C]

@@ -1,7 +1,7 @@
 # VLT Unit Telescope (UT) beam train to the VLTI delay-line tunnel, for the sequential ray tracer imod.optics.
 # Format: workflow/imod/optics/prescription.py. Sign convention: radius_m > 0 concave (centre of curvature on the
 # incident side); Zemax-style R < 0 concave maps to radius_m > 0. Distances along the chief ray [m].
-# Sources: [P] /work/shared/reference/physics.md section 4.2 (ESO UT page; prescription marked [unverified?] there);
+# Sources: [P] docs/physics.md §4.2 (ESO UT page; prescription marked [unverified?] there);
 # [A] stated assumption of this file; [D] derived here from the cited numbers (formula given).
 name: UT
 entrance_pupil:
@@ -9,7 +9,7 @@ entrance_pupil:
   obscuration_ratio: 0.1395  # [P] central obscuration 1.116 m / 8.0 m
   obscuring_element: M2      # [D] check: 2 x 0.56 m / 8.0 m = 0.140 agrees with 0.1395 within 0.005 (prescription.py)
   spider:                    # [P] hcipy make_vlt_aperture (UT1-3) from the ERIS pupil document VLT-SPE-AES-11310-0006:
-    width_m: 0.040           # [P] four 40 mm vanes (physics.md 4.2),
+    width_m: 0.040           # [P] four 40 mm vanes (docs/physics.md §4.2),
     # [P] each vane line 0.4045 m from the centre, 101 deg between the two vanes leaving one attachment point, out to
     # r = 4.2197 m; [D] attachment points +-(0.37068, 0.37068) m = 0.52422 m x (cos 45, sin 45),
     # 0.52422 = 0.4045 / cos(45 - (101 - 90) / 2 deg). [A] the ERIS x, y axes taken as the prescription's x, y.
@@ -31,7 +31,7 @@ elements:
     shape: conic
     radius_m: -4.553         # [P] convex, R = -4.553 m
     conic: -1.66926          # [P]
-    distance_m: 12.39668     # [D] d = f1 - |f2| (m-1)/m with m = F_Nasmyth / f1 = 120 / 14.4 (physics.md: ~12.4 m)
+    distance_m: 12.39668     # [D] d = f1 - |f2| (m-1)/m with m = F_Nasmyth / f1 = 120 / 14.4 (docs/physics.md §4.2: ~12.4 m)
     semi_diameter_m: 0.56    # [P] M2 ~1.12 m diameter
     coating: Al              # [A]
   - name: M3
@@ -74,7 +74,7 @@ elements:
     semi_diameter_m: 0.3
     coating: Ag
   - name: M8
-    shape: flat              # [A] flat (later the MACAO deformable mirror, physics.md)
+    shape: flat              # [A] flat (later the MACAO deformable mirror, docs/physics.md §4.2)
     distance_m: 3.0          # [A]
     aoi_deg: 10.0            # [A]
     fold_azimuth_deg: 0.0

@@ -3,7 +3,7 @@
 # refocused (moved along the axis) to put the focus below the primary.
 # Companion of UT.yaml (same M1 and M2 prescription; the pipeline uses UT.yaml, this file only checks the
 # Cassegrain focal length). Format: workflow/imod/optics/prescription.py; sign conventions as in UT.yaml.
-# Sources: [P] /work/shared/reference/physics.md section 4.2 (prescription marked [unverified?] there);
+# Sources: [P] docs/physics.md §4.2 (prescription marked [unverified?] there);
 # [C] A&A 343, L1 (1999), sect. 3 (http://aa.springer.de/papers/9343001/23000l1/sc3.htm): "the Cassegrain focus
 #     which provides a plate scale of 528 microns per arcsecond at f13.6" -> F = 0.528 mm / 1 arcsec = 108.908 m,
 #     F / 8.0 m pupil = f/13.61 (M2 is the aperture stop, so the f-ratio refers to the 8.0 m effective pupil);

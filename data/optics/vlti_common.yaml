@@ -1,6 +1,6 @@
 # Common VLTI path after each telescope's 80 mm collimated output: tunnel, delay-line cat's eye with the variable
 # curvature mirror (VCM), beam compression to the 18 mm laboratory exit pupil. Appended to UT/AT/SID.yaml.
-# [P] physics.md 4.2 (80 mm beam in the light duct); [F] paper Fig. 1 / Sect. 3.3 footnote (18 mm exit pupil);
+# [P] docs/physics.md §4.2 (80 mm beam in the light duct); [F] paper Fig. 1 / Sect. 3.3 footnote (18 mm exit pupil);
 # [A] stated assumption; [D] derived.
 elements:
   - name: DL_M1

@@ -1,4 +1,4 @@
-"""Tests of imod.atmosphere.spectra against analytic turbulence results (physics.md section 1)."""
+"""Tests of imod.atmosphere.spectra against analytic turbulence results (docs/physics.md §1)."""
 
 import numpy as np
 import pytest
@@ -60,12 +60,12 @@ def test_kolmogorov_structure_function_from_psd(r):
 
 def test_von_karman_structure_function_saturates():
     # D(r >> L0) = 2 C_phi(0), C_phi(0) = (L0/r0)^(5/3) Gamma(11/6)/(2^(5/6) pi^(8/3)) [24/5 Gamma(6/5)]^(5/6)
-    #              * Gamma(5/6) 2^(-1/6)  (Assemat et al. 2006, physics.md 1.1)
+    #              * Gamma(5/6) 2^(-1/6)  (Assemat et al. 2006, docs/physics.md §1.1)
     r0, L0 = 0.1, 10.0
     c0 = (L0 / r0) ** (5 / 3) * G(11 / 6) / (2 ** (5 / 6) * np.pi ** (8 / 3)) \
         * (24 / 5 * G(6 / 5)) ** (5 / 6) * G(5 / 6) * 2 ** (-1 / 6)
-    # = integral of Phi over the plane = (6 pi / 5) C (L0/r0)^(5/3) = 0.0863 (L0/r0)^(5/3); physics.md quotes
-    # 0.0858, 0.6 % low (rounding in the source table)
+    # = integral of Phi over the plane = (6 pi / 5) C (L0/r0)^(5/3) = 0.0863 (L0/r0)^(5/3) (docs/physics.md §1.1);
+    # some tabulations quote 0.0858, 0.6 % low (rounding)
     assert c0 == pytest.approx(6 * np.pi / 5 * atm.VON_KARMAN_CONSTANT * (L0 / r0) ** (5 / 3), rel=1e-12)
     assert _structure_function(20 * L0, r0, L0) == pytest.approx(2 * c0, rel=0.01)
 
@@ -125,7 +125,7 @@ def test_opd_psd_is_wavelength_independent():
 
 # --- differential piston ----------------------------------------------------------------------------------
 def test_differential_piston_low_frequency_regime():
-    # f << 0.2 V/B: (3.04 cos^2 theta + 4.56 sin^2 theta) B^2 r0^-5/3 V^-1/3 f^-2/3 (physics.md 1.2),
+    # f << 0.2 V/B: (3.04 cos^2 theta + 4.56 sin^2 theta) B^2 r0^-5/3 V^-1/3 f^-2/3 (docs/physics.md §1.2),
     # closed-form coefficients 8 pi^2 C sqrt(pi) Gamma(4/3)/Gamma(11/6) (along the wind) and
     # 8 pi^2 C Gamma(3/2) Gamma(1/3)/Gamma(11/6) (across)
     B, theta = 10.0, np.deg2rad(30.0)
@@ -166,7 +166,7 @@ def _integral_with_tails(f, w, low_exponent, high_exponent):
 
 
 def test_differential_piston_variance_below_point_to_point():
-    # Aperture-averaged differential piston for B >> D [derived, physics.md notation]:
+    # Aperture-averaged differential piston for B >> D [derived, docs/physics.md §1.2 notation]:
     #   ratio to (lambda/2pi)^2 6.88 (B/r0)^(5/3)
     #       = 1 - 2 Delta_1/6.88 (D/B)^(5/3) + (25/144) (D/B)^2 + O((D/B)^4)
     # with Delta_1 = 1.0299 (Noll 1976 piston-removed variance) and 25/144 from averaging
@@ -189,7 +189,7 @@ def test_differential_piston_variance_below_point_to_point():
 # --- cross-spectral matrix ---------------------------------------------------------------------------------
 VLTI = np.array([[45.896, -34.990], [96.711, -59.789], [-14.642, -55.812], [106.648, -39.444],
                  [38.063, -12.289], [0.487, -50.607], [114.460, -62.151], [66.716, -95.501]])
-# stations G0 I1 A0 J1 G2 C0 J2 G1 (physics.md 4.1)
+# stations G0 I1 A0 J1 G2 C0 J2 G1 (docs/physics.md §4.1)
 MATRIX = dict(diameters_m=0.35, r0_m=1.1, r0_wavelength_m=2.2e-6, wind_speed_m_s=11.6, wind_azimuth_deg=30.0)
 
 
@@ -262,7 +262,7 @@ def test_tilt_variance_constants():
     assert atm._ZTILT_COEFF == pytest.approx(1.0299 - 0.582, abs=2e-3)
     value = atm.tilt_variance_rad2(0.4, 0.185, 500e-9)
     assert value == pytest.approx(0.182 * (500e-9) ** 2 * 0.4 ** (-1 / 3) * 0.185 ** (-5 / 3), rel=0.005)
-    assert np.sqrt(value) == pytest.approx(1.02e-6, rel=0.01)  # physics.md 1.3: 1.02 urad per axis
+    assert np.sqrt(value) == pytest.approx(1.02e-6, rel=0.01)  # docs/physics.md §1.3: 1.02 urad per axis
 
 
 @pytest.mark.parametrize("axis", ["parallel", "perpendicular"])
@@ -277,7 +277,7 @@ def test_tilt_psd_integral_equals_noll_variance(axis):
 
 @pytest.mark.parametrize(("axis", "coefficient"), [("parallel", 0.0771), ("perpendicular", 0.115)])
 def test_tilt_psd_low_frequency_asymptote(axis, coefficient):
-    # W_alpha = c lambda^2 r0^-5/3 V^-1/3 f^-2/3, independent of D (physics.md 1.3 [derived])
+    # W_alpha = c lambda^2 r0^-5/3 V^-1/3 f^-2/3, independent of D (docs/physics.md §1.3 [derived])
     D = 1.0
     f = np.geomspace(1e-5, 1e-4, 10) * V / D
     w = with_turbulence(atm.tilt_psd, f, diameter_m=D, r0_m=R0, r0_wavelength_m=LAM, wind_speed_m_s=V, axis=axis)
@@ -296,7 +296,7 @@ def test_paper_parameters():
     assert float(atm.coherence_time_s(0.1847, 11.6)) == pytest.approx(5.0e-3, rel=0.01)
     b = VLTI[0] - VLTI[1]
     assert np.linalg.norm(b) == pytest.approx(56.54, abs=0.01)
-    # Kolmogorov two-point OPD rms over G0-I1 (physics.md 1.1): 24.6 um; 0.4175 lambda (B/r0)^(5/6)
+    # Kolmogorov two-point OPD rms over G0-I1 (docs/physics.md §1.1): 24.6 um; 0.4175 lambda (B/r0)^(5/6)
     sigma = np.sqrt(atm.differential_piston_variance_m2(b, r0_500, 500e-9))
     assert sigma == pytest.approx(24.6e-6, rel=0.01)
     assert sigma == pytest.approx(0.4175 * 500e-9 * (56.54 / r0_500) ** (5 / 6), rel=1e-3)

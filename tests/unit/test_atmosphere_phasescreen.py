@@ -1,9 +1,9 @@
-"""Tests of imod.atmosphere.phasescreen against Noll (1976) and the Taylor-flow tilt spectra (physics.md 1.1-1.4, 1.6).
+"""Tests of imod.atmosphere.phasescreen against Noll (1976) and the Taylor-flow tilt spectra (docs/physics.md §1).
 
 References used as truth: Noll's Kolmogorov variances from the closed form (n+1) 8 pi C pi^(5/3) W_n, W_n the
-Weber-Schafheitlin integral of x^(-14/3) J_(n+1)^2 (physics.md 1.4); von Karman variances from the radial
+Weber-Schafheitlin integral of x^(-14/3) J_(n+1)^2 (docs/physics.md §1.4); von Karman variances from the radial
 integral of Phi (n+1) [2 J_(n+1)(pi D k)/(pi D k)]^2 (scipy quad); tilt PSDs from imod.atmosphere.spectra.tilt_psd
-(Conan et al. 1995 integral, physics.md 1.3). Zernike coefficients in the tests are fitted independently of
+(Conan et al. 1995 integral, docs/physics.md §1.3). Zernike coefficients in the tests are fitted independently of
 the module (least squares on Z1..Z37 built with imod.optics.zernike.zernike_basis).
 """
 
@@ -63,7 +63,7 @@ def loglog_slope(f, w):
 
 
 def test_noll_closed_form_reproduces_published_values():
-    # physics.md 1.4: 0.4489, 0.02322, 0.00619, 0.00245, 0.00119 (D/r0)^(5/3); Noll residuals
+    # docs/physics.md §1.4: 0.4489, 0.02322, 0.00619, 0.00245, 0.00119 (D/r0)^(5/3); Noll residuals
     # Delta_1 - Delta_3 = 1.0299 - 0.134 = 2 x 0.448
     assert [noll_variance(j) for j in (2, 4, 7, 11, 16)] == pytest.approx(
         [0.4489, 0.02322, 0.00619, 0.00245, 0.00119], rel=2e-3)
@@ -201,7 +201,7 @@ def test_tilt_psd_low_frequency_asymptote(long_run):
     assert slope == pytest.approx(-2 / 3, abs=0.3)
     assert par == pytest.approx(1.0, abs=0.15)
     assert perp == pytest.approx(1.0, abs=0.15)
-    # orientation: across the wind the tilt is stronger at low f (asymptotes 0.115 vs 0.0771, physics.md 1.3;
+    # orientation: across the wind the tilt is stronger at low f (asymptotes 0.115 vs 0.0771, docs/physics.md §1.3;
     # 1.29 x on average in this band), so swapped axes would fail the two checks above and this one
     ref_ratio = np.mean(tilt_reference_m2_hz(f[band], "perpendicular")) / np.mean(
         tilt_reference_m2_hz(f[band], "parallel"))

@@ -18,7 +18,7 @@ def _ds(date="2001-03-17T00:30:00", duration=3600.0):
 def test_g0_i1_is_the_papers_56_m_baseline():
     ds = _ds()
     b = ds["baseline_enu"].values[0]
-    assert np.hypot(b[0], b[1]) == pytest.approx(56.54, abs=0.01)  # physics.md section 0
+    assert np.hypot(b[0], b[1]) == pytest.approx(56.54, abs=0.01)  # docs/physics.md §0
     assert np.rad2deg(np.arctan2(b[0], b[1])) % 360 == pytest.approx(116.0, abs=0.1)
 
 

@@ -294,7 +294,7 @@ def test_tiptilt_actuator_columns(tel):
     mirror = {"UT": "M2", "AT": "M6"}[tel.kind]
     assert [tel.perts[i] for i in cols] == [f"{mirror}_rx", f"{mirror}_ry"]
     if tel.kind == "AT":
-        # flat at 45 deg in the 80 mm beam (1.8 m / 22.5, physics.md 4.2): rotation about the in-plane local x
+        # flat at 45 deg in the 80 mm beam (1.8 m / 22.5, docs/physics.md §4.2): rotation about the in-plane local x
         # turns the beam by 2 theta cos 45, about y by 2 theta; exit-pupil tilt = beam angle * d / 4
         rows = [tel.states.index("Z2"), tel.states.index("Z3")]
         G = np.abs(tel.S[np.ix_(rows, cols)])

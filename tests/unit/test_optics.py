@@ -115,7 +115,7 @@ def test_exit_pupil_radiometry():
 
 
 def test_ut_focal_lengths_match_cited_values(ut):
-    # physics.md 4.2: Nasmyth f/15 (F = 120 m, 8.0 m pupil), Coude f/47 (F = 376 m)
+    # docs/physics.md §4.2: Nasmyth f/15 (F = 120 m, 8.0 m pupil), Coude f/47 (F = 376 m)
     assert A.focal_length(ut, "nasmyth_focus") == pytest.approx(120.0, rel=1e-4)
     assert A.focal_length(ut, "coude_focus") == pytest.approx(376.0, rel=1e-4)
     # the foci lie where the prescription places the image planes

@@ -44,7 +44,7 @@ def test_same_atmosphere_in_both_cases(paper_cases):
 
 
 def test_uncorrected_siderostat_tilt_coupling(paper_cases):
-    # physics.md section 5: for a flat-top pupil at β = 1.121 the coupling against an image offset x [λ/D] is
+    # docs/physics.md §5: for a flat-top pupil at β = 1.121 the coupling against an image offset x [λ/D] is
     # ρ ≈ ρ0 exp(−a x²), a = (π/2β)² = 1.964 (Gaussian approximation, good to x ≈ 0.5); the siderostat has no
     # tip/tilt loop, so the realised atmospheric tilt sets the coupling of every frame.
     case = paper_cases["fringe_tracking"]

@@ -83,7 +83,7 @@ def test_piston_shifts_the_packet_and_tilt_reduces_coupling(synthesize, vinci_ba
     tilt = np.zeros((2, 2, n))
     tilt[0, 0] = 0.5 * 2.2e-6 / 0.35  # 0.5 λ/D on sky, arm A
     r2 = _run(synthesize, vinci_base, tilt=tilt)
-    assert r2["coupling"][0].mean() == pytest.approx(0.4903, abs=0.01)  # physics.md section 5 table
+    assert r2["coupling"][0].mean() == pytest.approx(0.4903, abs=0.01)  # docs/physics.md §5 table
     assert r2["coupling"][1].mean() == pytest.approx(0.8145, abs=0.002)
 
 

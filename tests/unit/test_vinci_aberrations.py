@@ -1,7 +1,7 @@
 """Time-dependent exit-pupil fields (issue 6): exact fibre coupling with Zernike aberrations, tilt and pupil shift.
 
 Checked against: the static coupling and the tilt table (same integral), the Shaklan-Roddier optimum 0.8145
-(physics.md section 5), the second-order (Maréchal-type) law for a single-mode fibre, the Gaussian overlap of
+(docs/physics.md §5), the second-order (Maréchal-type) law for a single-mode fibre, the Gaussian overlap of
 a laterally shifted disc (independent 1-D quadrature), brute-force rolled fields, and the VINCI plumbing.
 """
 
@@ -65,7 +65,7 @@ def test_no_aberration_equals_static_coupling_and_shaklan_roddier():
     assert e.shape == (2, 2, n_t)
     assert np.max(np.abs(e - e0[..., None])) < 1e-10
     rho = np.sum(np.abs(e[..., 0]) ** 2, axis=1)
-    assert rho == pytest.approx([0.8145, 0.8145], abs=1e-3)  # physics.md section 5 (β_opt = 1.1209)
+    assert rho == pytest.approx([0.8145, 0.8145], abs=1e-3)  # docs/physics.md §5 (β_opt = 1.1209)
 
 
 @pytest.mark.parametrize("wavelengths_m", [np.array([2.2e-6]), 1 / np.linspace(1 / 2.4e-6, 1 / 2.0e-6, 5),

@@ -48,7 +48,7 @@ def test_annular_pupil_matches_closed_form(alpha):
 
 
 def test_tilt_sensitivity_table():
-    # physics.md section 5: exact pupil-plane coupling vs image offset x [λ/D] for β = 1.121
+    # docs/physics.md §5: exact pupil-plane coupling vs image offset x [λ/D] for β = 1.121
     table = {0.0: 0.8145, 0.1: 0.7987, 0.2: 0.7527, 0.3: 0.6812, 0.5: 0.4903, 0.7: 0.2906, 1.0: 0.0810}
     field, x, _ = flat_top_field(exit_pupil_diameter_m=0.018, n_points=128)
     w0 = 1.121 * LAM * F / (np.pi * R)

@@ -176,7 +176,7 @@ def _rewrite(src, dst, *, data_cols=None, det_cols=None, drop=None):
 
 def test_reader_accepts_aliases_and_any_region_order(good_file, tmp_path):
     arrays = _arrays()
-    # regions stored as PHOT_A, INTERF_1, INTERF_2, PHOT_B (reference §1.3 order) with TARTYPE
+    # regions stored as PHOT_A, INTERF_1, INTERF_2, PHOT_B (aliases of docs/formats.md §1.3) with TARTYPE
     order = ["PHOT_A", "INTERF_1", "INTERF_2", "PHOT_B"]
     src = {"PHOT_A": "pa", "INTERF_1": "i1", "INTERF_2": "i2", "PHOT_B": "pb"}
     data_cols = {f"DATA{k + 1}": fits.Column(f"DATA{k + 1}", "1E", array=arrays[src[name]])

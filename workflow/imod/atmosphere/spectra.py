@@ -11,7 +11,7 @@ Geometry: positions are (East, North) in metres. ``wind_azimuth_deg`` is the dir
 vector is therefore ``w = (sin az, cos az)`` in (East, North); the transverse unit vector is
 ``p = (cos az, -sin az)`` (``w`` turned 90 deg clockwise, i.e. to the right of the wind).
 
-Sources (tags of ``shared/reference/physics.md``): von Karman spectrum and Kolmogorov structure function
+Sources (tags of ``docs/physics.md``): von Karman spectrum and Kolmogorov structure function
 (section 1.1); Taylor-flow PSD integral of Conan, Rousset & Madec 1995, JOSA A 12, 1559 (section 1.2);
 Z-tilt filter and Noll 1976 tilt variance (section 1.3); coherence time of Roddier 1981 (section 1.1).
 
@@ -67,22 +67,22 @@ __all__ = [
 
 _G = special.gamma
 #: Phase-PSD constant, (24/5 Gamma(6/5))**(5/6) Gamma(11/6)**2 / (2 pi**(11/3)) = 0.022896
-#: (physics.md section 1.1 [derived]; the spectrum itself is standard, Noll 1976 / Roddier 1981).
+#: (docs/physics.md §1.1 [derived]; the spectrum itself is standard, Noll 1976 / Roddier 1981).
 VON_KARMAN_CONSTANT = (
     (24.0 / 5.0 * _G(6.0 / 5.0)) ** (5.0 / 6.0) * _G(11.0 / 6.0) ** 2 / (2.0 * np.pi ** (11.0 / 3.0))
 )
-#: Kolmogorov phase structure function constant, 2 (24/5 Gamma(6/5))**(5/6) = 6.8839 (physics.md 1.1).
+#: Kolmogorov phase structure function constant, 2 (24/5 Gamma(6/5))**(5/6) = 6.8839 (docs/physics.md §1.1).
 KOLMOGOROV_STRUCTURE_CONSTANT = 2.0 * (24.0 / 5.0 * _G(6.0 / 5.0)) ** (5.0 / 6.0)
 #: Low-frequency point/piston phase PSD coefficient 2 C sqrt(pi) Gamma(4/3)/Gamma(11/6) = 0.0771
-#: [rad2 Hz-1 per r0**(-5/3) V**(5/3) f**(-8/3)] (Conan et al. 1995; physics.md 1.2 [derived]).
+#: [rad2 Hz-1 per r0**(-5/3) V**(5/3) f**(-8/3)] (Conan et al. 1995; docs/physics.md §1.2 [derived]).
 _PISTON_LOW_COEFF = 2.0 * VON_KARMAN_CONSTANT * np.sqrt(np.pi) * _G(4.0 / 3.0) / _G(11.0 / 6.0)
 #: High-frequency piston coefficient 8 C sqrt(pi) Gamma(17/6) / (pi**4 Gamma(10/3)) = 0.00207
-#: [per r0**(-5/3) D**(-3) V**(14/3) f**(-17/3)], from the mean of J1**2 (physics.md 1.2 [derived]).
+#: [per r0**(-5/3) D**(-3) V**(14/3) f**(-17/3)], from the mean of J1**2 (docs/physics.md §1.2 [derived]).
 _PISTON_HIGH_COEFF = (
     8.0 * VON_KARMAN_CONSTANT * np.sqrt(np.pi) * _G(17.0 / 6.0) / (np.pi**4 * _G(10.0 / 3.0))
 )
 #: Kolmogorov Z-tilt coefficient variance per axis <a2^2> = 0.4489 (D/r0)**(5/3) (Noll 1976), closed form
-#: 16 pi C pi**(5/3) * Weber-Schafheitlin integral of x**(-14/3) J2(x)**2 (physics.md 1.3 [derived]).
+#: 16 pi C pi**(5/3) * Weber-Schafheitlin integral of x**(-14/3) J2(x)**2 (docs/physics.md §1.3 [derived]).
 _ZTILT_COEFF = (
     16.0 * np.pi * VON_KARMAN_CONSTANT * np.pi ** (5.0 / 3.0)
     * _G(14.0 / 3.0) * _G(1.0 / 6.0)
@@ -158,7 +158,7 @@ def _wind_vectors(wind_azimuth_deg: float) -> tuple[np.ndarray, np.ndarray]:
 def von_karman_phase_psd(kappa_cpm, *, r0_m: float, outer_scale_m: float | None = None) -> np.ndarray:
     """Von Karman phase power spectral density.
 
-    Phi(kappa) = 0.022896 r0^(-5/3) (kappa^2 + L0^(-2))^(-11/6), physics.md section 1.1; the constant is
+    Phi(kappa) = 0.022896 r0^(-5/3) (kappa^2 + L0^(-2))^(-11/6), docs/physics.md §1.1; the constant is
     :data:`VON_KARMAN_CONSTANT` = (24/5 Gamma(6/5))^(5/6) Gamma(11/6)^2 / (2 pi^(11/3)).
 
     Parameters
@@ -493,7 +493,7 @@ def piston_cross_spectral_matrix(frequency_hz, turbulence: Turbulence, *, positi
 
     W_ij(f) = (2/V) (lambda/2pi)^2 exp(-2 pi i f dr_par/V) integral dk_perp Phi(k) A_i(k) A_j(k)
     cos(2 pi dr_perp k_perp), k_par = f/V, |k| = sqrt(k_par^2 + k_perp^2), A = 2 J1(pi D k)/(pi D k),
-    dr = r_i - r_j (Conan, Rousset & Madec 1995; physics.md section 1.2). See the module docstring for the
+    dr = r_i - r_j (Conan, Rousset & Madec 1995; docs/physics.md §1.2). See the module docstring for the
     sign convention (a downstream aperture lags). The k_perp integral uses a non-uniform node set
     (log-spaced around k_c plus uniform at 8 nodes per 1/D) with a Filon rule for the baseline
     oscillation, evaluated as 1 - rho without cancellation; the real coherence matrix is projected onto
@@ -527,7 +527,7 @@ def piston_cross_spectral_matrix(frequency_hz, turbulence: Turbulence, *, positi
 
 
 def piston_psd(frequency_hz, turbulence: Turbulence, *, diameter_m: float) -> np.ndarray:
-    """Single-aperture piston OPD PSD (Conan, Rousset & Madec 1995; physics.md 1.2), one-sided.
+    """Single-aperture piston OPD PSD (Conan, Rousset & Madec 1995; docs/physics.md §1.2), one-sided.
 
     W(f) = (2/V) (lambda/2pi)^2 integral dk_perp Phi(k) [2 J1(pi D k)/(pi D k)]^2, k_par = f/V. Low f:
     f^(-8/3); high f: f^(-17/3) with a decaying J1 ripple (see :func:`piston_psd_asymptotes`).
@@ -553,8 +553,8 @@ def piston_psd(frequency_hz, turbulence: Turbulence, *, diameter_m: float) -> np
 def differential_piston_psd(frequency_hz, turbulence: Turbulence, *, baseline_m, diameter_m: float) -> np.ndarray:
     """Differential piston OPD PSD [m2 Hz-1] of two equal apertures, W11 + W22 - 2 Re W12.
 
-    Equivalent to the filter [2 J1(pi D k)/(pi D k)]^2 4 sin^2(pi B.k) of Conan et al. 1995 (physics.md
-    1.2); evaluated as 2 W11 [(1 - rho) + rho 2 sin^2(pi f B_par / V)] so that the f^(-2/3) regime
+    Equivalent to the filter [2 J1(pi D k)/(pi D k)]^2 4 sin^2(pi B.k) of Conan et al. 1995 (docs/physics.md
+    §1.2); evaluated as 2 W11 [(1 - rho) + rho 2 sin^2(pi f B_par / V)] so that the f^(-2/3) regime
     (f << 0.2 V/B, where W_diff << W11) keeps full relative precision.
 
     Parameters
@@ -587,7 +587,7 @@ class _TiltModel:
     """Z-tilt angle-of-arrival PSDs (parallel and perpendicular to the wind) on a support grid.
 
     W_a(f) = (2/V) integral dk_perp Phi(k) 2 [2 J2(pi D k)/(pi D k)]^2 2 cos^2(phi) (parallel) or
-    2 sin^2(phi) (perpendicular), phi the angle of k to the wind, cos(phi) = k_par/|k| (physics.md 1.3,
+    2 sin^2(phi) (perpendicular), phi the angle of k to the wind, cos(phi) = k_par/|k| (docs/physics.md §1.3,
     Noll 1976 Q_j); angle alpha = 2 lambda a_2 / (pi D), so W_alpha = (2 lambda / (pi D))^2 W_a [rad2 Hz-1].
     The parallel/perpendicular cross-spectrum vanishes (odd integrand in k_perp).
     """
@@ -645,7 +645,7 @@ def tilt_psd(frequency_hz, turbulence: Turbulence, *, diameter_m: float, axis: s
     """Z-tilt angle-of-arrival PSD per axis [rad2 Hz-1] of one circular aperture (Taylor frozen flow).
 
     Z-tilt filter |Q|^2 = 2 [2 J2(pi D k)/(pi D k)]^2 2 cos^2(phi) (parallel to the wind) or 2 sin^2(phi)
-    (perpendicular), physics.md 1.3 (Conan et al. 1995; Noll 1976); alpha = 2 lambda a_2 / (pi D). Low f:
+    (perpendicular), docs/physics.md §1.3 (Conan et al. 1995; Noll 1976); alpha = 2 lambda a_2 / (pi D). Low f:
     f^(-2/3) (0.0771 / 0.115 lambda^2 r0^(-5/3) V^(-1/3) for parallel / perpendicular, Kolmogorov); high
     f: f^(-17/3). Kolmogorov integral: :func:`tilt_variance_rad2`. Achromatic (lambda^2 r0^(-5/3)).
 
@@ -676,7 +676,7 @@ def tilt_psd(frequency_hz, turbulence: Turbulence, *, diameter_m: float, axis: s
 # ----------------------------------------------------------------------------------------------------------
 def piston_psd_asymptotes(frequency_hz, *, diameter_m: float, r0_m: float, r0_wavelength_m: float,
                           wind_speed_m_s: float) -> PistonAsymptotes:
-    """Kolmogorov asymptotes of the single-aperture piston OPD PSD (Conan et al. 1995; physics.md 1.2).
+    """Kolmogorov asymptotes of the single-aperture piston OPD PSD (Conan et al. 1995; docs/physics.md §1.2).
 
     low  = (lambda/2pi)^2 0.0771 r0^(-5/3) V^(5/3) f^(-8/3)            (f << V/D, = point phase PSD)
     high = (lambda/2pi)^2 0.00207 r0^(-5/3) D^(-3) V^(14/3) f^(-17/3)    (f >> V/D, mean over J1 ripple)
@@ -717,7 +717,7 @@ def tilt_variance_rad2(diameter_m: float, r0_m: float, r0_wavelength_m: float) -
     """Kolmogorov Z-tilt angle-of-arrival variance per axis [rad2]: 0.182 lambda^2 D^(-1/3) r0^(-5/3).
 
     (2 lambda/(pi D))^2 <a_2^2> with <a_2^2> = 0.4489 (D/r0)^(5/3) per axis (Noll 1976; closed form in
-    ``_ZTILT_COEFF``, physics.md 1.3); both axes together are twice this. Achromatic.
+    ``_ZTILT_COEFF``, docs/physics.md §1.3); both axes together are twice this. Achromatic.
 
     Parameters
     ----------
@@ -740,7 +740,7 @@ def tilt_variance_rad2(diameter_m: float, r0_m: float, r0_wavelength_m: float) -
 
 
 def differential_piston_variance_m2(baseline_m, r0_m: float, r0_wavelength_m: float) -> float:
-    """Kolmogorov point-to-point OPD variance [m2]: (lambda/2pi)^2 6.88 (B/r0)^(5/3) (physics.md 1.1).
+    """Kolmogorov point-to-point OPD variance [m2]: (lambda/2pi)^2 6.88 (B/r0)^(5/3) (docs/physics.md §1.1).
 
     This is the phase structure function at separation B converted to OPD. The differential piston of two
     apertures of diameter D is slightly smaller: to leading order the ratio is

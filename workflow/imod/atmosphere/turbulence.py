@@ -25,14 +25,14 @@ from imod.config.params import ConfigParams, check
 
 __all__ = ["Turbulence", "r0_at_wavelength", "coherence_time_s", "seeing_fwhm_rad"]
 
-#: Roddier 1981 coherence time constant, tau0 = 0.314 r0 / V (physics.md 1.1 [unverified]).
+#: Roddier 1981 coherence time constant, tau0 = 0.314 r0 / V (docs/physics.md §1.1 [unverified]).
 _COHERENCE_TIME_COEFF = 0.314
-#: Kolmogorov long-exposure seeing FWHM = 0.98 lambda / r0 (physics.md 1.1).
+#: Kolmogorov long-exposure seeing FWHM = 0.98 lambda / r0 (docs/physics.md §1.1).
 _SEEING_COEFF = 0.98
 
 
 def r0_at_wavelength(r0_m, from_wavelength_m, to_wavelength_m):
-    """Fried parameter [m] at another wavelength, r0 proportional to lambda^(6/5) (physics.md 1.1).
+    """Fried parameter [m] at another wavelength, r0 proportional to lambda^(6/5) (docs/physics.md §1.1).
 
     Parameters
     ----------
@@ -52,7 +52,7 @@ def r0_at_wavelength(r0_m, from_wavelength_m, to_wavelength_m):
 
 
 def coherence_time_s(r0_m, wind_speed_m_s):
-    """Coherence time [s], tau0 = 0.314 r0 / V (Roddier 1981; physics.md 1.1), at the wavelength of r0.
+    """Coherence time [s], tau0 = 0.314 r0 / V (Roddier 1981; docs/physics.md §1.1), at the wavelength of r0.
 
     Parameters
     ----------
@@ -70,7 +70,7 @@ def coherence_time_s(r0_m, wind_speed_m_s):
 
 
 def seeing_fwhm_rad(r0_m, wavelength_m):
-    """Kolmogorov long-exposure seeing FWHM [rad], 0.98 lambda / r0 (physics.md 1.1).
+    """Kolmogorov long-exposure seeing FWHM [rad], 0.98 lambda / r0 (docs/physics.md §1.1).
 
     Parameters
     ----------

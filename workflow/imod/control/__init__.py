@@ -2,7 +2,7 @@
 
 Seed paper §3.2.1: FSU (FINITO) measures the OPD, the OPD controller (OPDC) turns it into a command to the
 delay line (carriage + piezo). Models here are documented proposals where the hardware data are not public
-(``shared/reference/physics.md`` §4.2).
+(``docs/physics.md`` §4.2).
 
 Typed parameters (frozen dataclasses, built by ``from_config(slice)`` from the config sections, schema defaults):
 :class:`DelayLine` (``control.delay_line``), :class:`Controller` (``control.controller``),

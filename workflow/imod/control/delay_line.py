@@ -1,13 +1,13 @@
 """Delay-line (DL) dynamics: linear-motor carriage + piezo fine stage, as a discrete state-space model.
 
-Facts and proposals (``shared/reference/physics.md`` §4.2):
+Facts and proposals (``docs/physics.md`` §4.2):
 
 - The VLTI DL is a cat's eye on a carriage driven by linear motors, with the tertiary (variable curvature
   mirror) on a piezo fine stage; positioning "a few nm"; "two-stage control ... linear motor ... combined
   with piezo" [sourced: ESO DL pages, eso9811].
 - No public transfer function or bandwidth was found [sourced: absence]. The model below is therefore a
   documented **proposal**: piezo = 2nd-order low-pass of a few hundred Hz; carriage = slow large-stroke
-  follower that offloads the piezo [proposal, physics.md §4.2]. The seed paper (§3.2.1) used a discrete
+  follower that offloads the piezo [proposal, docs/physics.md §4.2]. The seed paper (§3.2.1) used a discrete
   state-space model identified on site; that identified model is not public, so it is not reproduced.
 - Only the DL's response to the fringe-tracking command is modelled. The DL's own geometric-delay
   trajectory (sidereal tracking by the carriage) is assumed perfect and removed from this frame (see
@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 delay_line_parameters_doc = """\
-Delay-line model (continuous time, then zero-order-hold sampled) [proposal, physics.md §4.2].
+Delay-line model (continuous time, then zero-order-hold sampled) [proposal, docs/physics.md §4.2].
 
 States (mechanical displacements, not OPD):
   piezo_displacement     x_p  [m]    fine-stage (VCM piezo) displacement relative to the carriage
@@ -85,7 +85,7 @@ def _is_number(v) -> bool:
 
 @dataclass(frozen=True)
 class DelayLine(ConfigParams):
-    """Delay-line model parameters (config section ``control.delay_line``) [proposal, physics.md §4.2].
+    """Delay-line model parameters (config section ``control.delay_line``) [proposal, docs/physics.md §4.2].
 
     See :data:`delay_line_parameters_doc` for the equations. The three fields are the schema keys (no defaults
     here: :meth:`from_config` fills them from the schema); the cat's-eye factor ``opd_per_displacement`` is a

@@ -1,6 +1,6 @@
 """Fringe sensor unit (FSU) model: FINITO-like H-band phase sensor.
 
-Facts (``shared/reference/physics.md`` §4.2): FINITO is a two/three-beam H-band fringe sensor that
+Facts (``docs/physics.md`` §4.2): FINITO is a two/three-beam H-band fringe sensor that
 measures OPD pair-wise and feeds the delay-line loop [sourced: Gai et al. 2003]; it "controls the internal
 OPD with a temporal modulation" [sourced: FSU-models abstract]; its sampling rate is of order 1 kHz
 [unverified?]. The seed paper (§3.2.1) feeds the FSU through dichroic optics in a band different from the
@@ -149,7 +149,7 @@ class FringeSensor:
     latency_samples : int
         Extra delay, in sensor samples, between the end of a sample's integration and the instant the
         command computed from it is applied (read-out + computation + DL transport, including the
-        "one sample delay" of the piezo in the physics.md proposal); 1 [proposal: "1-2 frames latency"].
+        "one sample delay" of the piezo in the docs/physics.md §4.2 proposal); 1 [proposal: "1-2 frames latency"].
     photons_per_sample : float
         Detected photo-electrons per sensor sample, all pixels together [e-]. E.g. 1000 [assumption]:
         H = 1.8 on a 0.35 m siderostat at 1 kHz with 2 % end-to-end throughput, using the H zero point

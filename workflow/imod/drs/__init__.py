@@ -1,7 +1,7 @@
 """VINCI data reduction: raw batches to squared coherence factors μ², calibrated V² and OIFITS v2.
 
-FLUOR/VINCI method (Coudé du Foresto, Ridgway & Mariotti 1997; Kervella et al. 2004; vinci-format-and-drs.md
-§2.2). One concept per module:
+FLUOR/VINCI method (Coudé du Foresto, Ridgway & Mariotti 1997; Kervella et al. 2004; docs/methods.md
+§1.2). One concept per module:
 
 fourier      :func:`reduce_batch` (steps 0-7: background, κ, normalisation, power spectrum and bias,
              white-light fringe, selection, batch average) with its parameters :class:`Reduction` (config

@@ -1,4 +1,4 @@
-"""Transfer-function calibration of VINCI squared coherence factors (vinci-format-and-drs.md §2.2, step 8).
+"""Transfer-function calibration of VINCI squared coherence factors (docs/methods.md §1.2 step 8, §1.4).
 
 The instrument and atmosphere lower the measured μ² of every star by the same transfer function T² (frame
 smearing, coupling, polarisation, residual piston, the estimator's normalisation constant). A calibrator of
@@ -14,7 +14,7 @@ with s the normalised spectral density of the band (:func:`imod.drs.fourier.band
 reference, which follows from the estimator's definition; Kervella et al. 2003, A&A 404, 1087 stress that
 VINCI measures "using a broadband K filter").
 
-Errors (reference §2.2 step 8 [unverified]): the statistical part combines the target's and calibrator's
+Errors (docs/methods.md §1.4 [unverified]): the statistical part combines the target's and calibrator's
 bootstrap errors; the systematic part comes from the calibrator diameter uncertainty (common to every point
 calibrated by that star) and is kept separate.
 """

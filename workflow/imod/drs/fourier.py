@@ -1,6 +1,6 @@
 """VINCI data reduction: the FLUOR/VINCI estimators of the squared coherence factor μ².
 
-Implements vinci-format-and-drs.md §2.2 steps 0-7 on one batch (step 8, the transfer-function calibration, is
+Implements docs/methods.md §1.2 steps 0-7 on one batch (step 8, the transfer-function calibration, is
 :mod:`imod.drs.calibration`; the wavelet analysis is :mod:`imod.drs.wavelet`):
 
 0. Background: the mean of the sky frames (``TARTYP = 'S'``) is subtracted from every channel; with
@@ -88,7 +88,8 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from imod.config.params import ConfigParams, check
-from imod.io.netcdf import var
+from imod.io.netcdf import MJD_EPOCH, time_var, var
+from imod.progress import Progress
 from imod.vinci.fits import VinciRaw
 
 log = logging.getLogger(__name__)
@@ -374,7 +375,7 @@ class Reduction(ConfigParams):
     kappa_source : {"auto", "fit", "calibration"} or mapping
         "fit": least squares over the batch; "calibration": from the single-beam frames of the file
         (``TARTYP`` 'A': κ_nA = ⟨I_n⟩/⟨P_A⟩; 'B': κ_nB = ⟨I_n⟩/⟨P_B⟩, background subtracted; CdF97 §8,
-        reference §2.2 step 1); "auto": "calibration" when both kinds of frames are present, else "fit";
+        docs/methods.md §1.2 step 1); "auto": "calibration" when both kinds of frames are present, else "fit";
         or (programmatic use) a mapping with keys ``I1_PA``, ``I1_PB``, ``I2_PA``, ``I2_PB`` (adu/adu).
     bias_method : {"fit", "background"}
         "fit": a + b f fitted out of band per scan (pndrs; includes photon noise); "background": PSD of the
@@ -388,7 +389,7 @@ class Reduction(ConfigParams):
     sigma_clip : float
         Iterative k-σ clipping of the μ² of the otherwise accepted scans (0 disables); needs ≥ 5 scans.
         4: a Gaussian batch of 500 scans then loses 0.03 good scans on average (3σ: 1.4), and the
-        clipping bias of the skewed low-SNR μ² distribution stays negligible (reference §2.2 suggests k ≈ 3
+        clipping bias of the skewed low-SNR μ² distribution stays negligible (docs/methods.md §1.2 suggests k ≈ 3
         [unverified]).
     estimator : {"fourier", "wavelet"}
         Which per-scan μ² the batch ``vis2`` averages (both are always stored when ``wavelet``).
@@ -961,6 +962,9 @@ def reduce_batch(raw: VinciRaw, reduction: Reduction, method: ReductionMethod | 
         Attributes hold the reduction parameters (frame rate, scan speed, bands).
     """
     method = method if method is not None else ReductionMethod()
+    progress = Progress("drs reduction", steps=["photometry and kappa", "spectra and fringe", "wavelet", "selection"],
+                        logger=log)
+    progress.begin("photometry and kappa", f"{raw.source}")
     sky, bg_level = _subtract_background(raw, reduction, method)
     sig = {k: v - bg_level[k] for k, v in raw.scan_signals().items()}
     plan = _scan_plan(raw, sig, reduction, method)
@@ -969,11 +973,14 @@ def reduce_batch(raw: VinciRaw, reduction: Reduction, method: ReductionMethod | 
     icomb, finite, pp = _normalise(sig, phot.pt, kappa)
     icomb_safe = np.where(finite[:, None], icomb, 0.0)
     window = _window(method.apodization, plan.n, method.tukey_alpha)
+    progress.begin("spectra and fringe", f"{plan.n_scan} scans of {plan.n} frames")
     spec = _power_spectrum(icomb_safe, window, plan, reduction.bias_method, (raw, sky, bg_level, kappa, pp))
     fringe = _white_light_fringe(icomb_safe, spec, plan, reduction)
     mismatch = _packet_mismatch(fringe, spec, window, finite, plan, reduction, method)
     mu2, mu2_bias = _fourier_mu2(fringe, spec, window, finite, plan)
+    progress.begin("wavelet", "on" if reduction.wavelet else "off")
     wav = _wavelet_step(icomb_safe, fringe, spec, window, finite, plan, reduction, method)
+    progress.begin("selection", f"{reduction.bootstrap_samples} bootstrap samples")
     sel = _select_scans(mu2, wav, finite, phot.snr_min, fringe, mismatch, plan, reduction, method)
     avg = _batch_average(raw, mu2, wav, sel, reduction)
     data_vars = _batch_variables(mu2, mu2_bias, wav, icomb, phot, fringe, sel, avg, kappa, plan, reduction)
@@ -982,6 +989,8 @@ def reduce_batch(raw: VinciRaw, reduction: Reduction, method: ReductionMethod | 
         "frame": var(np.arange(plan.n, dtype=np.int32), "frame", "1", "frame index within the scan"),
     }
     attrs = _batch_attrs(raw, plan, phot, sky, bg_level, kappa_source, sel, reduction, method)
+    progress.finish(f"{int(avg['n_acc'])}/{plan.n_scan} scans accepted, vis2 = {float(avg['vis2']):.4f} "
+                    f"+- {float(avg['vis2_err']):.4f}")
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
@@ -1002,7 +1011,8 @@ def _batch_variables(mu2: NDArray, mu2_bias: NDArray, wav: dict[str, NDArray], i
                                  "1 - cos^2(envelope, batch-median envelope) minus its noise expectation"),
         "photometry_min_snr": var(phot.snr_min, "scan", "1",
                                   "min over the scan of filtered photometry / noise rms"),
-        "scan_mjd": var(avg["scan_mjd"], "scan", "d", "mean MJD of the scan frames"),
+        "scan_mjd": time_var(avg["scan_mjd"], "scan", MJD_EPOCH, "mean MJD of the scan frames", unit="days",
+                             coordinate=False),
         "accepted": var(sel.accepted, "scan", "1", "1 if the scan passed all selection tests, else 0"),
         "reject_reason": xr.Variable(("scan",), sel.reason_str, attrs={"long_name": "reasons for rejection"}),
         "normalized_interferogram": var(icomb, ("scan", "frame"), "1",
@@ -1020,7 +1030,7 @@ def _batch_variables(mu2: NDArray, mu2_bias: NDArray, wav: dict[str, NDArray], i
         "wavelet_phase_limit": var(sel.phase_limit, "scan", "rad", "rejection limit of wavelet_phase_residual"),
         "vis2_err": var(avg["vis2_err"], (), "1", "bootstrap standard error of vis2"),
         "n_accepted": var(np.int32(avg["n_acc"]), (), "1", "number of accepted scans"),
-        "mjd": var(avg["mjd"], (), "d", "mean MJD of the accepted scans"),
+        "mjd": time_var(avg["mjd"], (), MJD_EPOCH, "mean MJD of the accepted scans", unit="days", coordinate=False),
         "int_time_s": var(avg["int_time"], (), "s", "total exposure time of the accepted scans"),
     }
     for name in KAPPA_NAMES:

@@ -1,7 +1,7 @@
 """OIFITS version 2 writer and minimal reader for broadband VINCI squared visibilities.
 
 Layout after Duvert, Young & Hummel 2017, A&A 597, A8 (OIFITS 2), as summarised in
-vinci-format-and-drs.md §3: primary header with the mandatory keywords ``ORIGIN, DATE, DATE-OBS,
+docs/formats.md §2: primary header with the mandatory keywords ``ORIGIN, DATE, DATE-OBS,
 CONTENT='OIFITS2', TELESCOP, INSTRUME, OBSERVER, INSMODE, OBJECT`` (jsy1001/oifitslib ``oicheck.c``
 ``check_header``), then ``OI_TARGET``, ``OI_ARRAY``, ``OI_WAVELENGTH`` and ``OI_VIS2``, each with
 ``OI_REVN = 2``. One wavelength channel (VINCI is a broadband K instrument). ``TIME`` is 0 as OIFITS 2
@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike
 from imod import __version__
 from imod.io.atomic import atomic_path
 
-#: VLTI array centre, geocentric [m] (pndrs ``pndrsOiData.i``; vinci-format-and-drs.md §1.1 f).
+#: VLTI array centre, geocentric [m] (pndrs ``pndrsOiData.i``; docs/formats.md §1.1).
 VLTI_ARRAY_CENTRE_M = (1945458.40719, -5464447.67009, -2658804.58123)
 
 _RAD_TO_ARCSEC = 180.0 / math.pi * 3600.0

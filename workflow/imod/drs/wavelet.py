@@ -3,8 +3,8 @@
 Kervella et al. 2004 (A&A 425, 1161; abstract: "the implementation of the wavelet transform allows us to obtain
 a good immunity of the fringe processing to false detections and large amplitude perturbations by the
 atmospheric piston effect") compute a continuous wavelet transform of each normalised interferogram and both
-select the scans and estimate μ² from it. Their exact parameters are not public (vinci-format-and-drs.md §2.2,
-step 6 [unverified]); this module implements the method with documented choices:
+select the scans and estimate μ² from it. Their exact parameters are not public (docs/methods.md §1.2
+step 6 and §1.3 [unverified]); this module implements the method with documented choices:
 
 * CWT with a complex Morlet wavelet ``cmorB-C`` (pywavelets ``pywt.cwt``, FFT method), ``n_scales`` scales
   whose centre frequencies are uniform over the μ² integration band [Hz]. B = 1.5 (time rms of the wavelet

@@ -7,7 +7,7 @@ known size (``40`` = beam-characteristics vector ``z`` of size ``3 + N`` for ``N
 groups, ``48`` = 6 DOF of the mirrors M1..M8; paper Sect. 3.2.3). This module declares those signals
 as :class:`Port` objects (size, sample rate [Hz], unit) on :class:`Block` objects and checks a
 :class:`Model`'s connections before anything is simulated, in the spirit of ``dos-actors``'
-``model.check()`` (matching signal type and sampling rate per pair; conventions.md §3).
+``model.check()`` (matching signal type and sampling rate per pair; dos-actors, `docs/methods.md §4`).
 
 Rules enforced by :meth:`Model.check` (all problems are collected into one :class:`WiringError`):
 

@@ -1,6 +1,6 @@
 """Disturbances driving the structure: von Kármán wind-force PSDs per load case and seismic ground acceleration.
 
-Wind (physics.md §2; Wilhelm et al. 2002 §3.2.2): per load case the quasi-steady drag force
+Wind (docs/physics.md §2; Wilhelm et al. 2002 §3.2.2): per load case the quasi-steady drag force
 F = ½ ρ C_d A (U + u)² linearised about the mean speed U gives
 
     S_F(f) = (ρ C_d A U)² |χ(f)|² S_u(f),
@@ -187,7 +187,7 @@ def add_structural_disturbances(ds, *, wind: dict, seismic: dict, load_cases: li
         simulation of the structure can start in its stationary response instead of from rest at t = 0.
 
     Arm ``a`` uses seeds ``wind.seed + 1000 a`` and ``seismic.seed + 1000 a`` (independent arms; partial
-    ground-motion coherence over the baseline is not modelled, physics.md section 3).
+    ground-motion coherence over the baseline is not modelled, docs/physics.md §3).
     """
     from imod.io.netcdf import var
 
