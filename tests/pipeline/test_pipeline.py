@@ -119,3 +119,29 @@ def test_unknown_station_stops_before_any_job(workdir, snakemake):
     assert proc.returncode != 0
     assert "array.arms[0].station" in proc.stdout + proc.stderr and "'Q7'" in proc.stdout + proc.stderr
     assert not (wd / "results").exists()
+
+
+def test_time_coordinates_carry_cf_units_and_long_jobs_log_progress(run):
+    """Issue 16: every coordinate named ``time`` of every netCDF artefact is a CF epoch (seconds since the batch
+    start, read back as float seconds), and the closed-loop, disturbance, VINCI and DRS rule logs say what the job
+    does with its sizes and how long it took."""
+    import re
+
+    from imod.io.netcdf import read_dataset
+
+    seen = 0
+    for path in sorted((run / "results").rglob("*.nc")):
+        with xr.open_dataset(path, decode_times=False) as ds:
+            if "time" not in ds.variables:
+                continue
+            a = ds["time"].attrs
+            assert re.match(r"^seconds since \d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", a.get("units", "")), (path, a)
+            assert a.get("calendar") in ("standard", "proleptic_gregorian") and a.get("standard_name") == "time", path
+            seen += 1
+        assert read_dataset(path)["time"].dtype == np.float64, path
+    assert seen >= 8                                # geometry, disturbances, closed_loop, vinci of both cases
+    for rule, start in (("closed_loop", "closed loop: piston model, 2 arms, "),
+                        ("disturbances", "disturbances: 2 arms, "), ("vinci", "vinci: 3 scans of "), ("drs", "drs: ")):
+        log = (run / "results/logs" / rule / "fringe_tracking.log").read_text()
+        assert start in log, (rule, log)
+        assert re.search(r"done in \d+\.\d s", log), (rule, log)

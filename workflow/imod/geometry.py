@@ -16,7 +16,7 @@ from astropy.coordinates import FK5, SkyCoord
 from astropy.time import Time
 from astropy.utils import iers
 
-from imod.io.netcdf import var
+from imod.io.netcdf import MJD_EPOCH, time_var, var
 
 iers.conf.auto_download = False  # offline and reproducible: use the IERS tables shipped with astropy
 
@@ -141,10 +141,11 @@ def geometry_dataset(*, stations: list[str], station_enu_m: np.ndarray, ra_deg: 
             "altitude": var(g["altitude_deg"], "time", "degree", "source altitude"),
             "azimuth": var(g["azimuth_deg"], "time", "degree", "source azimuth, north through east"),
             "hour_angle": var(g["hour_angle_rad"], "time", "rad", "source hour angle"),
-            "mjd": var(times.mjd, "time", "d", "modified Julian date (UTC)"),
+            "mjd": time_var(times.mjd, "time", MJD_EPOCH, "modified Julian date (UTC)", unit="days",
+                            coordinate=False),
         },
         coords={
-            "time": var(dt, "time", "s", "time since the batch start"),
+            "time": time_var(dt, "time", date_obs, "time since the batch start"),
             "arm": var(np.arange(len(stations)), "arm", "1", "interferometer arm index"),
             "station": ("arm", np.array(stations, dtype=object)),
             "baseline": ("baseline", np.array(labels, dtype=object)),

@@ -4,10 +4,10 @@ Builds the multi-aperture piston cross-spectral matrix and the Z-tilt spectra of
 on the FFT grid of one long periodic series (N = ``n_samples`` samples at ``sample_rate_hz``), draws the
 series with :func:`imod.atmosphere.timeseries.synthesize`, and keeps the first ``duration_s`` seconds. Generating a
 long series and keeping a part is how the low-frequency power of the red piston spectrum is represented
-(physics.md section 1.5): the series has no power below 1/T, T = N / fs.
+(docs/physics.md §1.5): the series has no power below 1/T, T = N / fs.
 
 Tilts of different arms are drawn independently: the inter-aperture tilt correlation is negligible for
-B >> D (B = 56 m, D = 0.35 m; physics.md section 1.3), whereas the piston correlation is kept in full
+B >> D (B = 56 m, D = 0.35 m; docs/physics.md §1.3), whereas the piston correlation is kept in full
 through the cross-spectral matrix.
 """
 
@@ -22,6 +22,7 @@ from imod.atmosphere.spectra import _outer_scale, _PistonModel, _TiltModel, _win
 from imod.atmosphere.timeseries import _synthesize_independent, frequency_grid, synthesize
 from imod.atmosphere.turbulence import coherence_time_s
 from imod.io.netcdf import var
+from imod.progress import Progress
 
 if TYPE_CHECKING:
     from imod.atmosphere.turbulence import Turbulence
@@ -89,8 +90,12 @@ def atmospheric_disturbances(turbulence: Turbulence, *, positions_m, diameters_m
 
     rng = np.random.default_rng(turbulence.seed)
     piston_rng, tilt_rng = rng.spawn(2)
+    progress = Progress("atmosphere", steps=["piston", "tilt"])
+    progress.begin("piston", f"{n_arm} x {n_arm} cross-spectral matrix on {f_fft.size} frequencies, FFT synthesis")
     pmodel, piston, model_var_piston = _piston_series(turbulence, pos, diam, f_fft, fs, n, piston_rng, method)
+    progress.begin("tilt", f"Z-tilt spectra of {np.unique(diam).size} aperture size(s), {2 * n_arm} channels")
     tilt = _tilt_series(turbulence, diam, f_fft, f_psd, fs, n, tilt_rng, method)
+    progress.finish()
 
     ds = xr.Dataset(
         coords={

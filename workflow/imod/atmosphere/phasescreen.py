@@ -3,7 +3,7 @@
 Two products:
 
 * :func:`phase_screen` - an ``n x n`` FFT phase screen [rad at the wavelength of ``r0``] with subharmonics
-  (Lane, Glindemann & Dainty 1992; in the form of Johansson & Gavel 1994 / Schmidt 2010, physics.md 1.6).
+  (Lane, Glindemann & Dainty 1992; in the form of Johansson & Gavel 1994 / Schmidt 2010, docs/physics.md §1.6).
 * :func:`zernike_series` - Noll Zernike coefficients [m of OPD] of a screen translating across a circular
   (optionally obscured) aperture at the wind speed (Taylor frozen flow), sampled at ``sample_rate_hz``:
   the higher-order atmospheric modal disturbances (Z4...Z37) of the integrated model.
@@ -20,9 +20,9 @@ The phase is a sum of plane waves over cells of the spatial-frequency plane (kap
 
 with ``A_k`` the phase power of cell k [rad2]: ``A_k = Phi(kappa_k) dkappa_u dkappa_v`` (midpoint rule), where
 Phi = 0.022896 r0^(-5/3) (kappa^2 + L0^(-2))^(-11/6) [rad2 m2] is :func:`imod.atmosphere.spectra.von_karman_phase_psd`
-(physics.md 1.1). Then E[phi(r) phi(r')] = sum_k A_k cos(2 pi kappa_k . (r - r')), the quadrature of the
+(docs/physics.md §1.1). Then E[phi(r) phi(r')] = sum_k A_k cos(2 pi kappa_k . (r - r')), the quadrature of the
 exact covariance integral(Phi cos); on an N x N grid of step dx this is ``phi = Re(N^2 ifft2(c sqrt(A)))`` with
-dkappa = 1/(N dx) (the normalisation of Schmidt 2010 / physics.md 1.6; the real part of a non-Hermitian
+dkappa = 1/(N dx) (the normalisation of Schmidt 2010 / docs/physics.md §1.6; the real part of a non-Hermitian
 complex screen has exactly the variance sum A_k). The kappa = 0 cell is empty.
 
 Low orders (the slowly converging Kolmogorov tilt, whose variance density grows as kappa^(1/3) towards
@@ -70,7 +70,7 @@ integer pixel shifts with the least-squares projector of Noll modes 1..37 on the
 grid, and fitting fewer modes lets the unfitted ones bias the fitted ones (coma -5 % at P = 16 when only
 Z1..Z11 are fitted [derived]). The shift series (step dx / V in time) is interpolated to ``sample_rate_hz``
 with a cubic spline. Justification: the temporal cut-off of radial order n is about 0.3 (n + 1) V / D (Conan
-et al. 1995, physics.md 1.3 [unverified]), 2.4 V / D for n = 7 (Z29..Z36), while the shift rate is
+et al. 1995, docs/physics.md §1.3 [unverified]), 2.4 V / D for n = 7 (Z29..Z36), while the shift rate is
 V / dx = P V / D = 64 V / D for P = 64: the spline interpolates signals sampled ~25 times per period at the
 cut-off (relative error ~ (2 pi f dx / V)^4 / 384 < 1e-5 there). Output rates below 2 x the modal cut-off
 alias, as real sampling would (no anti-alias filter is applied).
@@ -230,7 +230,7 @@ def _levels_argument(subharmonics) -> int | None:
 # spectral cells
 # ----------------------------------------------------------------------------------------------------------
 def _psd(k2: np.ndarray, r0_m: float, kappa0: float) -> np.ndarray:
-    """Von Karman phase PSD [rad2 m2] at squared spatial frequency k2 [cycles2 m-2] (physics.md 1.1)."""
+    """Von Karman phase PSD [rad2 m2] at squared spatial frequency k2 [cycles2 m-2] (docs/physics.md §1.1)."""
     return VON_KARMAN_CONSTANT * r0_m ** (-5.0 / 3.0) * (k2 + kappa0**2) ** (-11.0 / 6.0)
 
 
@@ -338,7 +338,7 @@ def phase_screen(n: int, dx_m: float, *, r0_m: float, outer_scale_m: float | Non
 
     phi = Re(N^2 ifft2(c sqrt(A))) + subharmonics, c complex standard normal (E|c|^2 = 2), A the cell power
     Phi(kappa) dkappa^2 with Phi = 0.022896 r0^(-5/3) (kappa^2 + L0^(-2))^(-11/6) and dkappa = 1/(N dx)
-    (physics.md 1.1, 1.6), so that E[phi(r) phi(r')] = sum A cos(2 pi kappa.(r - r')); tilt-preserving weights
+    (docs/physics.md §1.1, §1.6), so that E[phi(r) phi(r')] = sum A cos(2 pi kappa.(r - r')); tilt-preserving weights
     near the origin and Lane et al. (1992) subharmonics as described in the module docstring. The screen
     mean is not constrained (piston is meaningless for Kolmogorov); each subharmonic wave is written as
     Re c (exp(i 2 pi kappa.r) - 1), zero at the screen centre, so its (large) piston never enters.
@@ -516,7 +516,7 @@ def _shift_series(strip: np.ndarray, pixels: np.ndarray, projector: np.ndarray, 
 def noll_variance(j: int) -> float:
     """Kolmogorov variance <a_j^2> [rad^2] of Noll mode j per (D/r0)^(5/3).
 
-    Noll 1976 diagonal, closed form with the Weber-Schafheitlin integral (physics.md 1.4): 0.4489 (Z2, Z3),
+    Noll 1976 diagonal, closed form with the Weber-Schafheitlin integral (docs/physics.md §1.4): 0.4489 (Z2, Z3),
     0.02322 (Z4-Z6), 0.00619 (Z7-Z10), ...
 
     Parameters

@@ -1,6 +1,6 @@
 """Stationary Gaussian time series from one-sided (cross-)power spectral densities (FFT synthesis).
 
-Method (physics.md section 1.5 [derived]): on the rfft grid f_k = k df, df = fs / N, k = 0 .. N//2,
+Method (docs/physics.md §1.5 [derived]): on the rfft grid f_k = k df, df = fs / N, k = 0 .. N//2,
 
     X_k = L_k (0.5 sqrt(df)) (a_k + i b_k),     a_k, b_k ~ N(0, 1) per channel      ("gaussian")
     x   = irfft(N X, n=N)                        (time dependence exp(+2 pi i f t))

@@ -93,6 +93,7 @@ from imod.control.controller import FringeTracker, loop_margins, opd_controller
 from imod.control.delay_line import DelayLine, block_response, delay_line_model, steady_state
 from imod.control.fringe_sensor import _SIG_MAX, _V_FLOOR, FringeSensor, lock_state
 from imod.io.netcdf import var
+from imod.progress import Progress
 
 __all__ = ["ScanModulation", "add_scan_modulation", "simulate_fringe_tracking"]
 
@@ -702,12 +703,14 @@ def _closed_loop(run: _Run, ft: FringeTracker, method: str) -> _Trajectory:
             for j in lin:
                 used[j] = "filter"
             fallback = np.setdiff1d(fallback, lin[it > 0])
+    progress = Progress(f"fringe tracking: baselines stepped period by period ({n_block} periods each)", len(fallback))
     for j in fallback:
         x_start[j], u_blocks[j], measured[j] = _track_baseline(
             run.pbar[j], run.normal[j], u0=float(u0[j]), x0=x0[j],
             sig_num_k=None if sig is None else sig[j], locked=run.flux.locked[j], **kw_loop
         )
         used[j] = "step"
+        progress.step()
     (dl_opd, dl_piezo), dl_cmd = _dl_outputs(blk, x_start, u_blocks, run.ref)
     residual = run.diff + dl_opd[run.arms_ctrl]
     true_mean = _period_mean(residual, run.m)

@@ -10,12 +10,21 @@ Dimension vocabulary (use these names, nothing else, for shared concepts):
 ``baseline``, ``axis`` (tip/tilt axis: "x", "y"), ``frequency`` [Hz], ``wavelength`` [m],
 ``polarization`` ("s", "p"), ``component`` (field component "v", "w"), ``v`` and ``w`` [m]
 (exit-pupil coordinates), ``state``, ``input``, ``output``, ``mode``.
+
+Time: a variable that is an epoch (the ``time`` coordinates, a sensor sample's start time, an MJD) carries the CF
+attributes of :func:`time_attrs`: ``units = "seconds since <ISO start>"`` (the batch start
+``observation.date_obs``; ``days since 1858-11-17T00:00:00`` for an MJD), ``calendar``, ``standard_name = "time"``
+and, on a coordinate, ``axis = "T"``; the values stay float64 seconds (days), so CF tools read a date and the
+numbers do not change. A duration (a lag, an exposure time, a time from the first frame of a file) has
+``units = "s"``. :func:`read_dataset` does not decode the epochs (``decode_times=False``): readers get float
+seconds, as written.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -174,7 +183,7 @@ def read_dataset(path: str | os.PathLike, *, variables: Any = None) -> xr.Datase
     Returns
     -------
     xarray.Dataset
-        The loaded dataset (attributes included).
+        The loaded dataset (attributes included); time variables as written (float seconds, not decoded).
 
     Raises
     ------
@@ -189,7 +198,8 @@ def read_dataset(path: str | os.PathLike, *, variables: Any = None) -> xr.Datase
         what = "is a directory, not a netCDF file" if path.is_dir() else "not found"
         raise FileNotFoundError(f"netCDF artefact {path} {what}. {cure(path)[1]}")
     try:
-        with xr.open_dataset(path, engine="netcdf4") as ds:
+        # epochs stay float seconds (CF "seconds since ..." units are not decoded to datetime64)
+        with xr.open_dataset(path, engine="netcdf4", decode_times=False, decode_timedelta=False) as ds:
             out = ds.load()
     except (OSError, ValueError, KeyError, RuntimeError, IndexError, TypeError) as exc:
         raise ArtefactError(path, f"{_diagnose(path)} ({type(exc).__name__}: {exc})") from exc
@@ -270,3 +280,114 @@ def var(data: Any, dims: tuple[str, ...] | str, units: str, long_name: str, **at
     if isinstance(dims, str):
         dims = (dims,)
     return xr.Variable(dims, np.asarray(data), attrs={"units": units, "long_name": long_name, **attrs})
+
+
+#: calendar of the epochs (CF "standard": Gregorian after 1582-10-15, the same as "proleptic_gregorian" there)
+TIME_CALENDAR = "standard"
+#: epoch of the modified Julian date (MJD 0), for ``days since`` units of MJD variables
+MJD_EPOCH = "1858-11-17T00:00:00"
+_ISO_START = re.compile(r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?$")
+_SINCE = re.compile(r"^\s*(\w+)\s+since\s+(\S+)\s*$")
+
+
+def time_attrs(start: str, *, unit: str = "seconds", coordinate: bool = True) -> dict:
+    """CF attributes of an epoch variable: ``units = "<unit> since <start>"``, ``calendar``, ``standard_name``.
+
+    Parameters
+    ----------
+    start : str
+        The epoch of value 0, ISO 8601 UTC ``YYYY-MM-DDThh:mm:ss[.fff]`` (e.g. ``observation.date_obs``).
+    unit : str
+        ``"seconds"`` (default) or ``"days"`` (an MJD: ``start`` = :data:`MJD_EPOCH`).
+    coordinate : bool
+        Add ``axis = "T"`` (a coordinate variable).
+
+    Returns
+    -------
+    dict
+        The attributes (``units``, ``calendar``, ``standard_name`` and, for a coordinate, ``axis``).
+
+    Raises
+    ------
+    ValueError
+        If ``start`` is not an ISO 8601 date and time or ``unit`` is not seconds or days.
+    """
+    start = str(start)
+    if not _ISO_START.match(start):
+        raise ValueError(f"time start {start!r}: expected ISO 8601 'YYYY-MM-DDThh:mm:ss[.fff]' (UTC)")
+    if unit not in ("seconds", "days"):
+        raise ValueError(f"time unit {unit!r}: expected 'seconds' or 'days'")
+    out = {"units": f"{unit} since {start}", "calendar": TIME_CALENDAR, "standard_name": "time"}
+    if coordinate:
+        out["axis"] = "T"
+    return out
+
+
+def time_var(data: Any, dims: tuple[str, ...] | str, start: str, long_name: str, *, unit: str = "seconds",
+             coordinate: bool = True, **attrs: Any) -> xr.Variable:
+    """An epoch variable (values in ``unit`` since ``start``, unchanged) with the CF attributes of :func:`time_attrs`.
+
+    Parameters
+    ----------
+    data : array_like
+        The values [``unit`` since ``start``]; kept as given (float64 seconds in the pipeline).
+    dims : tuple of str or str
+        Dimension names.
+    start : str
+        ISO 8601 UTC epoch of value 0.
+    long_name : str
+        The ``long_name`` attribute.
+    unit : str
+        ``"seconds"`` or ``"days"``.
+    coordinate : bool
+        Add ``axis = "T"``.
+    **attrs
+        Further attributes.
+
+    Returns
+    -------
+    xarray.Variable
+    """
+    return var(data, dims, long_name=long_name, **{**time_attrs(start, unit=unit, coordinate=coordinate), **attrs})
+
+
+def time_origin(variable: Any) -> str | None:
+    """The epoch of a CF ``seconds since <start>`` variable (None for other units, e.g. ``"s"``).
+
+    Parameters
+    ----------
+    variable : xarray.Variable or xarray.DataArray
+        A time variable as written by :func:`time_var` and read by :func:`read_dataset` (not decoded).
+
+    Returns
+    -------
+    str or None
+        ``<start>`` of its ``units``.
+    """
+    m = _SINCE.match(str(variable.attrs.get("units", "")))
+    return m.group(2) if m and m.group(1) == "seconds" else None
+
+
+def with_time_origin(ds: xr.Dataset, start: str | None, names: Any = ("time",)) -> xr.Dataset:
+    """``ds`` with the CF epoch attributes (:func:`time_attrs`, seconds since ``start``) on the variables ``names``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A dataset whose variables ``names`` (those present) hold seconds since ``start``.
+    start : str or None
+        ISO 8601 UTC epoch; None leaves ``ds`` as it is (no known start).
+    names : sequence of str
+        The epoch variables; a coordinate among them also gets ``axis = "T"``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``ds`` itself, its variables' attributes updated in place (the values are not touched).
+    """
+    if start is None:
+        return ds
+    for name in names:
+        if name in ds.variables:
+            ds.variables[name].attrs.update(time_attrs(start, coordinate=name in ds.coords))
+    return ds

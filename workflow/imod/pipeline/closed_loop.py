@@ -18,6 +18,9 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from imod.io.netcdf import time_origin, with_time_origin
+from imod.progress import Progress
+
 
 def fringe_sensor(fs: dict, *, magnitude_h: float, telescopes: list[dict], noise: bool = True):
     """FINITO-like :class:`imod.control.fringe_sensor.FringeSensor` from the ``control.fringe_sensor`` slice.
@@ -141,6 +144,7 @@ def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[
                              "screen_residuals")
         times = period_mean(np.arange(beam_state.shape[-1], dtype=float), decimation) / float(simulation_rate_hz)
     out = []
+    progress = Progress("FSU coupling: arms", len(telescopes))
     for i, tel in enumerate(telescopes):
         t = with_defaults(tel, "telescopes.*")
         z = period_mean(beam_state[i], decimation)
@@ -157,6 +161,7 @@ def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[
                                        grid_points=cfg.coupling_grid_points,
                                        screen_residual=None if screen_residuals is None else screen_residuals[i],
                                        times_s=None if screen_residuals is None else times))
+        progress.step()
     return np.array(out)
 
 
@@ -204,11 +209,67 @@ def closed_loop_stage(disturbances: xr.Dataset, *, control: dict, magnitude_h: f
     sensor = fringe_sensor(control["fringe_sensor"], magnitude_h=magnitude_h, telescopes=telescopes)
     ft = fringe_tracker(control, sensor)
     rng = np.random.default_rng(control["seed"])
-    full = arm_photons_per_sample(control["fringe_sensor"], magnitude_h=magnitude_h, telescopes=telescopes)
-    coupling = fsu_coupling_from_tilt(control["fringe_sensor"], disturbances["tilt"].values, telescopes=telescopes,
-                                      decimation=ft.decimation)
-    ds = simulate_fringe_tracking(disturbances["piston_opd"].values, ft, rng=rng,
-                                  arm_photons=full[:, None] * coupling)
-    ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
-    ds = with_fsu_coupling(ds, coupling, full)
-    return with_scan_modulation(ds, control)
+    with Progress("closed loop", steps=["FSU coupling", "fringe-tracking loop", "scan modulation"]) as progress:
+        progress.start(loop_description(disturbances["piston_opd"].shape, ft, "piston model"))
+        progress.begin("FSU coupling", "single-mode coupling of each arm from its tilt, per sensor sample")
+        full = arm_photons_per_sample(control["fringe_sensor"], magnitude_h=magnitude_h, telescopes=telescopes)
+        coupling = fsu_coupling_from_tilt(control["fringe_sensor"], disturbances["tilt"].values,
+                                          telescopes=telescopes, decimation=ft.decimation)
+        progress.begin("fringe-tracking loop")
+        ds = simulate_fringe_tracking(disturbances["piston_opd"].values, ft, rng=rng,
+                                      arm_photons=full[:, None] * coupling)
+        ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
+        ds = with_fsu_coupling(ds, coupling, full)
+        progress.begin("scan modulation")
+        ds = with_scan_modulation(ds, control)
+        progress.finish(loop_summary(ds, progress.elapsed))
+    # the record starts at the batch start: the epoch of the disturbances' time coordinate
+    return with_time_origin(ds, time_origin(disturbances["time"]), ("time", "sample_time"))
+
+
+def loop_description(shape: tuple[int, ...], ft, model: str) -> str:
+    """What a closed-loop job simulates, with its sizes (the start line of its progress report).
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(n_arm, n_time)`` of the piston input.
+    ft : imod.control.controller.FringeTracker
+        The loop (rates, fringe tracking on or off).
+    model : str
+        ``"piston model"`` or ``"integrated model"``.
+
+    Returns
+    -------
+    str
+        E.g. ``"piston model, 2 arms, 160000 steps at 4000 Hz (40 s), sensor 1000 Hz, fringe tracking on"``.
+    """
+    n_arm, n_time = shape[0], shape[-1]
+    rate = float(ft.simulation_rate_hz)
+    return (f"{model}, {n_arm} arms, {n_time} steps at {rate:g} Hz ({n_time / rate:g} s), sensor "
+            f"{float(ft.sensor.sample_rate_hz):g} Hz, fringe tracking {'on' if ft.fringe_tracking else 'off'}")
+
+
+def loop_summary(ds: xr.Dataset, wall_s: float) -> str:
+    """The end line of a closed-loop job's progress report: simulated time, speed, residual OPD rms.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The fringe-tracking dataset (``time``; ``residual_opd_rms`` per baseline where there is one).
+    wall_s : float
+        Wall time of the job so far [s].
+
+    Returns
+    -------
+    str
+        E.g. ``"40 s simulated (12.9x real time); residual OPD rms 0-1: 85.2 nm"``.
+    """
+    n = ds.sizes["time"]
+    sim = n / float(ds.attrs["simulation_rate_hz"]) if "simulation_rate_hz" in ds.attrs else float("nan")
+    out = f"{sim:g} s simulated ({sim / wall_s:.3g}x real time)" if wall_s > 0 else f"{sim:g} s simulated"
+    if "residual_opd_rms" in ds and "baseline" in ds.dims:
+        rms = ", ".join(f"{b}: {1e9 * r:.1f} nm" for b, r in zip(ds["baseline"].values, ds["residual_opd_rms"].values,
+                                                                   strict=True))
+        out += f"; residual OPD rms {rms}"
+    return out

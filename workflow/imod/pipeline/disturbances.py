@@ -9,7 +9,8 @@ import xarray as xr
 
 from imod.atmosphere.phasescreen import PhaseScreenSettings
 from imod.atmosphere.turbulence import Turbulence
-from imod.io.netcdf import var
+from imod.io.netcdf import var, with_time_origin
+from imod.progress import Progress
 
 
 def series_length(duration_s: float, min_series_duration_s: float, rate_hz: float) -> int:
@@ -26,17 +27,36 @@ def disturbances_stage(geometry: xr.Dataset, *, atmosphere: dict, aperture_diame
     with ``phase_screen`` (integrated model: the ``atmosphere.phase_screen`` slice plus ``obscuration_ratios``
     per arm) the higher-order Zernike series Z4..Z<max_noll> per arm from moving von Kármán phase screens
     (``zernike_opd`` (arm, noll, time) [m])."""
-    from imod.atmosphere.disturbances import atmospheric_disturbances
-
     turbulence = Turbulence.from_config(atmosphere)
     n_samples = series_length(duration_s, turbulence.min_series_duration_s, simulation_rate_hz)
     n_keep = int(round(duration_s * simulation_rate_hz))
+    steps = ["piston and tilt", *(["structure loads"] if structure is not None else []),
+             *(["phase screens"] if phase_screen is not None else [])]
+    with Progress("disturbances", steps=steps) as progress:
+        progress.start(f"{len(aperture_diameters_m)} arms, {n_keep} samples at {simulation_rate_hz:g} Hz "
+                       f"({n_keep / simulation_rate_hz:g} s) cut from a {n_samples}-sample periodic series")
+        ds = _disturbances(progress, geometry, turbulence, n_samples, n_keep, aperture_diameters_m=aperture_diameters_m,
+                           simulation_rate_hz=simulation_rate_hz, structure=structure, phase_screen=phase_screen)
+        progress.finish(f"{ds.sizes['time']} samples, {len(ds.data_vars)} variables")
+    # the series start at the batch start (observation.date_obs): CF epoch of the time coordinate
+    return with_time_origin(ds, geometry.attrs.get("date_obs"))
+
+
+def _disturbances(progress: Progress, geometry: xr.Dataset, turbulence: Turbulence, n_samples: int, n_keep: int, *,
+                  aperture_diameters_m: list[float], simulation_rate_hz: float, structure: dict | None,
+                  phase_screen: dict | None) -> xr.Dataset:
+    """The steps of :func:`disturbances_stage`, each reported to ``progress``."""
+    from imod.atmosphere.disturbances import atmospheric_disturbances
+
+    progress.begin("piston and tilt", f"FFT synthesis of {len(aperture_diameters_m)} correlated pistons and "
+                                      f"{2 * len(aperture_diameters_m)} tilt channels, {n_samples} samples")
     ds = atmospheric_disturbances(
         turbulence, positions_m=geometry["station_enu"].values[:, :2], diameters_m=np.asarray(aperture_diameters_m),
         sample_rate_hz=simulation_rate_hz, n_samples=n_samples, duration_s=n_keep / simulation_rate_hz)
     if structure is not None:
         from imod.structure.loads import add_structural_disturbances
 
+        progress.begin("structure loads", f"wind forces and ground acceleration, {n_samples} samples")
         # preroll (integrated model): the structure starts in its stationary response at t = 0. 8 s = 5.9 decay
         # times 1/(zeta omega) of the slowest UT mode (5.85 Hz, zeta = 2 %: 1.36 s; AT modes are faster), so the
         # start transient is below 0.3 %; no preroll for the other cases
@@ -46,7 +66,10 @@ def disturbances_stage(geometry: xr.Dataset, *, atmosphere: dict, aperture_diame
     if phase_screen is not None:
         screen = dict(phase_screen)
         obscuration_ratios = screen.pop("obscuration_ratios")
-        ds = add_phase_screen_zernikes(ds, turbulence, PhaseScreenSettings.from_config(screen),
+        settings = PhaseScreenSettings.from_config(screen)
+        progress.begin("phase screens", f"moving von Karman screens, {len(aperture_diameters_m)} arms, "
+                                        f"Z4..Z{settings.max_noll}, {settings.pupil_points} pixels across")
+        ds = add_phase_screen_zernikes(ds, turbulence, settings,
                                        aperture_diameters_m=aperture_diameters_m,
                                        obscuration_ratios=obscuration_ratios, simulation_rate_hz=simulation_rate_hz)
     return ds
@@ -83,6 +106,7 @@ def add_phase_screen_zernikes(ds: xr.Dataset, turbulence: Turbulence, screen: Ph
     tilt = np.empty((n_arm, 2, n_t))
     centroid = np.empty((n_arm, 2, n_t))
     residuals = []
+    progress = Progress("disturbances: phase screens (arms)", n_arm)
     for a, (d, obs) in enumerate(zip(aperture_diameters_m, obscuration_ratios, strict=True)):
         res = screen_series(turbulence, diameter_m=d, obscuration_ratio=obs, sample_rate_hz=simulation_rate_hz,
                             n_samples=n_t, max_noll=max_noll, seed=int(turbulence.seed) + 7919 * (a + 1),
@@ -92,6 +116,7 @@ def add_phase_screen_zernikes(ds: xr.Dataset, turbulence: Turbulence, screen: Ph
         g = centroid_tilt_matrix(noll, obs)
         centroid[a] = (g @ res.zernike_m) / (0.5 * d) + res.residual_gradient_rad
         residuals.append(res.residual)
+        progress.step()
     ds = ds.assign_coords(noll=("noll", np.array(noll[2:])))
     ds["noll"].attrs.update(units="1", long_name="Noll index of the Zernike mode")
     ds["zernike_opd"] = var(zern, ("arm", "noll", "time"), "m",

@@ -15,6 +15,7 @@ from imod.drs.calibration import Calibrator, calibrate
 from imod.drs.fourier import Reduction, reduce_batch
 from imod.drs.oifits import OiArray, OiHeader, OiTarget, OiVis2, OiWavelength, write_oifits_vis2
 from imod.io.netcdf import read_dataset, var
+from imod.progress import Progress
 from imod.vinci.fits import VinciFormatError, VinciRaw, read_vinci_raw
 
 log = logging.getLogger(__name__)
@@ -92,6 +93,10 @@ def drs_stage(fits_path: str, oifits_path: str, *, calibrator: dict | None = Non
     """
     reduction = Reduction.from_config(drs)
     cal_params = Calibrator.from_config(calibrator) if calibrator is not None else None
+    progress = Progress("drs")
+    progress.start(f"{fits_path} -> {oifits_path}, estimator {reduction.estimator}, "
+                   + (f"calibrator {cal_params.name} ({calibrator_input})" if cal_params is not None
+                      and calibrator_input is not None else "not calibrated"))
     ds, raw, diameters, tel_names = reduce_file(fits_path, reduction)
     cal = None
     if cal_params is not None and calibrator_input is not None:
@@ -109,6 +114,8 @@ def drs_stage(fits_path: str, oifits_path: str, *, calibrator: dict | None = Non
         ds.attrs["calibrator_diameter_mas"] = float(cal_params.uniform_disk_diameter_mas)
     ds.attrs["calibrated"] = int(cal is not None)
     _write_oifits(oifits_path, ds, raw, reduction, cal, cal_params, diameters, tel_names, station_table)
+    progress.finish(f"{int(ds['n_accepted'])}/{ds.sizes['scan']} scans, mu2 = {float(ds['vis2']):.4f}"
+                    + (f", V2 calibrated = {cal['vis2']:.4f} +- {cal['vis2_err']:.4f}" if cal else ""))
     return ds
 
 

@@ -24,6 +24,8 @@ from imod.integrated.feedforward import VibrationFeedforward
 from imod.integrated.frames import mirror_outputs
 from imod.integrated.model import ArmModel
 from imod.integrated.params import ArmTelescope, LateralPupil, TipTilt, TipTiltSource
+from imod.io.netcdf import time_origin, with_time_origin
+from imod.progress import Progress
 
 log = logging.getLogger(__name__)
 
@@ -80,6 +82,12 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     from imod.control.loop import simulate_fringe_tracking
     from imod.integrated.wiring import block_model
     rate = float(control["simulation_rate_hz"])
+    progress = Progress("closed loop", steps=["arm models", "beam states and arm loops", "FSU coupling",
+                                              "fringe-tracking loop", "dataset"])
+    n_t = disturbances.sizes["time"]
+    progress.start(f"integrated model, {len(telescopes)} arms ({', '.join(telescope_names)}), {n_t} steps at "
+                   f"{rate:g} Hz ({n_t / rate:g} s), {disturbances.sizes.get('noll', 0)} higher-order Zernikes")
+    progress.begin("arm models")
     lateral = LateralPupil.from_config(control.get("lateral_pupil"))
     tiptilt = TipTilt.from_config(control.get("tiptilt"))
     arms = build_arm_models(arm_telescopes(telescopes, telescope_names, stations), plants=plants, loms=loms,
@@ -90,6 +98,8 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
                         n_zernike_ho=disturbances.sizes.get("noll", 0))
     model.check()                                   # mis-wired ports stop here, before anything runs
     ff = VibrationFeedforward.from_config(control.get("vibration_feedforward"))
+    progress.begin("beam states and arm loops", "structure through the LOM, vibration lines, atmosphere; tip/tilt "
+                                                "and lateral-pupil loops")
     run = simulate_arms(arms, disturbances, seed=control["seed"],
                         vibration=arm_vibrations(telescopes, stations, has_lom=[t in loms for t in telescope_names],
                                                  root=root),
@@ -113,11 +123,14 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
         # FINITO flux per sample: full-aperture flux x the arm's H-band single-mode coupling (issue 13)
         full = arm_photons_per_sample(control["fringe_sensor"], magnitude_h=source["magnitude_h"],
                                       telescopes=telescopes)
+        progress.begin("FSU coupling", "single-mode coupling from the closed-loop beam state, per sensor sample")
         coupling = None if sensor.noise_free else fsu_coupling_from_beam_state(
             control["fringe_sensor"], run.beam_state, run.labels, telescopes=telescopes, decimation=ft.decimation,
             screen_residuals=screen_residuals(disturbances), simulation_rate_hz=rate)
         ff_opd = feedforward_opd(run, ff, control, rate) if ff.enabled else None   # vibration feed-forward
         piston = run.piston if ff_opd is None else run.piston + ff_opd
+        progress.begin("fringe-tracking loop", f"sensor {float(ft.sensor.sample_rate_hz):g} Hz, fringe tracking "
+                                               f"{'on' if ft.fringe_tracking else 'off'}")
         ds = simulate_fringe_tracking(piston, ft, rng=rng,
                                       arm_photons=None if coupling is None else full[:, None] * coupling)
         if ff_opd is not None:                      # the same loop and noise draw without it, for the comparison
@@ -130,10 +143,15 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
 
         ds = with_scan_modulation(ds, control)
         ds.attrs["fsu_photons_per_sample"] = sensor.photons_per_sample
+    progress.begin("dataset")
     ds = integrated_dataset(ds, arms, run, model, sample_rate_hz=rate)
     if len(arms) > 1:                               # one arm: no star topology, control.reference_arm does not apply
         ds.attrs["reference_arm"] = int(control["reference_arm"])
-    return ds
+    from imod.pipeline.closed_loop import loop_summary
+
+    progress.finish(loop_summary(ds, progress.elapsed))
+    # the record starts at the batch start: the epoch of the disturbances' time coordinate
+    return with_time_origin(ds, time_origin(disturbances["time"]), ("time", "sample_time"))
 
 
 def arm_vibrations(telescopes: list[dict], stations: list[str], *, has_lom: list[bool],

@@ -27,8 +27,9 @@ from imod.drs.night import (
     read_observations,
 )
 from imod.drs.oifits import OiArray, OiHeader, OiTarget, OiVis2, OiWavelength, write_oifits_vis2_multi
-from imod.io.netcdf import var
+from imod.io.netcdf import MJD_EPOCH, time_attrs, var
 from imod.pipeline.drs import reduce_file, station_xyz
+from imod.progress import Progress
 from imod.vinci.fits import VinciFileNotFoundError, VinciFormatError
 
 log = logging.getLogger(__name__)
@@ -182,6 +183,7 @@ def _dataset(recs: list[dict[str, Any]], flags: list[str], night: str, sheet: st
             ("vis2_err_sys", "1", "systematic error of vis2 (calibrator diameters)"),
             ("vis2_err", "1", "total error of vis2 (stat and sys in quadrature)")):
         dv[key] = var(np.array(_column(recs, key), dtype=np.float64), f, units, long_name)
+    dv["mjd"].attrs.update(time_attrs(MJD_EPOCH, unit="days", coordinate=False))   # CF epoch: days since MJD 0
     return xr.Dataset(dv, attrs={"night": night, "sheet": str(sheet), "transfer_function_method": TF_METHOD,
                                  "flags": " | ".join(flags) or "none",
                                  "n_calibrator_points": int(sum(1 for r in recs if r["row"].role == "calibrator"
@@ -222,7 +224,20 @@ def night_stage(sheet_path: str, oifits_path: str, *, night: str, station_table:
     """
     reduction = Reduction.from_config({k: v for k, v in drs.items() if k != "calibrator"})
     rows = read_observations(sheet_path)
-    recs = [_reduce_row(row, reduction) for row in rows]
+    progress = Progress(f"night {night}: files reduced", len(rows))
+    progress.start(f"{len(rows)} files of {sheet_path} "
+                   f"({sum(r.role == 'calibrator' for r in rows)} calibrator rows)")
+    drs_log = logging.getLogger("imod.drs.fourier")      # one line per file here, not the batch steps of each
+    level, recs = drs_log.level, []
+    drs_log.setLevel(max(level, logging.WARNING))
+    try:
+        for row in rows:
+            recs.append(_reduce_row(row, reduction))
+            progress.step()
+    finally:
+        drs_log.setLevel(level)
+    progress.finish(f"{sum(r['status'] == 'ok' for r in recs)} ok, "
+                    f"{sum(r['status'] != 'ok' for r in recs)} missing, rejected or failed")
     points, flags = _calibrate(recs, reduction)
     for fl in flags:
         log.warning("night %s: %s", night, fl)

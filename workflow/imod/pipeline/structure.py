@@ -14,6 +14,7 @@ import numpy as np
 import xarray as xr
 
 from imod.io.netcdf import var
+from imod.progress import Progress
 from imod.structure import loads as dist
 from imod.structure.external import check_tables, fem_params, geometry_variables, read_external
 from imod.structure.fem_io import modal_dataset, modal_set_from_dataset, read_modal, write_matrix_market, write_uff
@@ -52,6 +53,10 @@ def modal_stage(prefix: str | Path | None, *, structure: dict, telescope: str, r
     """
     st = Structure.from_config(structure)
     fem = fem_params(structure, telescope)
+    progress = Progress("structure modal stage")
+    progress.start(f"telescope {telescope}: lowest {st.n_modes} modes of the "
+                   + (f"external FE model {fem.file} ({fem.format})" if fem is not None
+                      else f"parametric frame export ({st.fem_format})"))
     if fem is not None:
         ms = read_external(fem, st.n_modes, root=root)
     else:
@@ -61,6 +66,8 @@ def modal_stage(prefix: str | Path | None, *, structure: dict, telescope: str, r
     ds.attrs["altitude_deg"] = float(st.altitude_deg)
     if fem is not None:
         ds.attrs.update(fem_file=fem.file, fem_format_external=fem.format)
+    progress.finish(f"{ms.n_modes} modes, {ms.frequency_hz[0]:.3f} .. {ms.frequency_hz[-1]:.3f} Hz, "
+                    f"{ms.node_ids.size} nodes, {ms.dof_node.size} DOF")
     return ds
 
 
@@ -138,6 +145,10 @@ def reduction_stage(plant: xr.Dataset, modal: xr.Dataset, *, structure: dict, wi
     Bq, Cq = plant["Bq"].values, plant["Cq"].values
     inputs = [str(v) for v in plant["input"].values]
     outputs = [str(v) for v in plant["output"].values]
+    progress = Progress("structure reduction", steps=["mode selection", "balanced truncation", "frequency responses",
+                                                      "output PSDs", "figures"])
+    progress.start(f"{freq.size} modes, {len(inputs)} inputs, {len(outputs)} outputs")
+    progress.begin("mode selection")
     cum = modal["effective_mass_cumulative"].values if "effective_mass_cumulative" in modal else None
     keep, record = select_modes(freq, cum, remove_modes=red.remove_modes, max_frequency_hz=red.max_frequency_hz,
                                 effective_mass_target=red.effective_mass_target)
@@ -150,6 +161,7 @@ def reduction_stage(plant: xr.Dataset, modal: xr.Dataset, *, structure: dict, wi
     hsv = np.zeros(0)
     bound = 0.0
     if red.balanced_truncation:
+        progress.begin("balanced truncation", f"{A.shape[0]} states of {int(keep.sum())} kept modes")
         bt = balanced_truncation(A, B * scale_in, C, D * scale_in, order=red.order,
                                  error_bound_relative=red.error_bound_relative, dc_correction=red.dc_correction,
                                  rigid_frequency_hz=red.rigid_frequency_hz)
@@ -165,10 +177,13 @@ def reduction_stage(plant: xr.Dataset, modal: xr.Dataset, *, structure: dict, wi
                         in_units=list(plant["input_units"].values), out_units=list(plant["output_units"].values),
                         dt_s=dt, title="reduced")
     # quality checks -------------------------------------------------------------------------------------------
+    progress.begin("frequency responses", f"full ({freq.size} modes) and reduced ({A.shape[0]} states) plants on "
+                                          f"{f_grid.size} frequencies, {len(outputs)} x {len(inputs)}")
     Gf = modal_freqresp(freq, zeta, Bq, Cq, f_grid)
     Gr = freqresp(A, B, C, D, f_grid)
     err_scaled, k = hinf_on_grid((Gf - Gr) * scale_in)
     rms = {}
+    progress.begin("output PSDs", "wind and seismic input groups")
     for kind, sel in (("wind", [i for i, n in enumerate(inputs) if n.startswith("wind_")]),
                       ("seismic", [i for i, n in enumerate(inputs) if n.startswith("ground_")])):
         S = np.column_stack([S_in[inputs[i]] for i in sel])
@@ -196,9 +211,12 @@ def reduction_stage(plant: xr.Dataset, modal: xr.Dataset, *, structure: dict, wi
     log.info("reduction: %s; H-inf error on grid %.4g <= bound %.4g", record, err_scaled, bound)
     if figures_dir is not None:
         from imod.structure.figures import reduction_figures
+
+        progress.begin("figures", str(figures_dir))
         reduction_figures(Path(figures_dir), f_grid=f_grid, Gf=Gf, Gr=Gr, inputs=inputs, outputs=outputs,
                           hsv=hsv, order=record.get("order_elastic"), rms=rms, modal=modal,
                           channels=red.bode_channels, psd_outputs=red.psd_outputs)
+    progress.finish(f"{ds.sizes['state']} states, H-inf error on grid {err_scaled:.4g} <= bound {bound:.4g}")
     return ds
 
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from imod.io.netcdf import var
+from imod.io.netcdf import var, with_time_origin
 from imod.optics.pupil import field_from_dataset
+from imod.progress import Progress
 
 
 def _pair_index(geometry: xr.Dataset, beams) -> int:
@@ -69,8 +70,13 @@ def vinci_stage(closed_loop: xr.Dataset, disturbances: xr.Dataset, geometry: xr.
     a, b = instrument.beams
     start = int(round(warmup_s * float(closed_loop.attrs["simulation_rate_hz"])))
     baseline = float(geometry["projected_baseline"].values[_pair_index(geometry, (a, b))].mean())
-    res = synthesize_scans(_beam_paths(closed_loop, disturbances, start), instrument,
-                           _apertures(pupil_fields, telescopes), Source.from_config(source), baseline_m=baseline)
+    progress = Progress("vinci")
+    paths = _beam_paths(closed_loop, disturbances, start)
+    progress.start(f"{instrument.n_scans} scans of {instrument.frames_per_scan} frames, beams {a} and {b}, "
+                   f"baseline {baseline:.1f} m, {'exact' if any(paths.exact_coupling) else 'tilt-table'}"
+                   " coupling")
+    res = synthesize_scans(paths, instrument, _apertures(pupil_fields, telescopes), Source.from_config(source),
+                           baseline_m=baseline)
     stations = tuple(str(s) for s in geometry["station"].values[[a, b]])
     ds = vinci_dataset(res, instrument, start_time_s=warmup_s, stations=stations)
     ds.attrs["projected_baseline_m"] = baseline
@@ -81,7 +87,8 @@ def vinci_stage(closed_loop: xr.Dataset, disturbances: xr.Dataset, geometry: xr.
         closed_loop["delay_line_opd"].values[[a, b]][:, start:start + ds.sizes["frame"] * res["sub_samples"]]
         .reshape(2, ds.sizes["frame"], res["sub_samples"]).mean(axis=2).T,
         ("frame", "beam"), "m", "delay-line OPD correction (frame mean, geometric delay removed)")
-    return ds
+    progress.finish(f"{ds.sizes['frame']} frames of {instrument.n_scans} scans")
+    return with_time_origin(ds, geometry.attrs.get("date_obs"))      # frame times: seconds since the batch start
 
 
 def _fits_header(vinci: xr.Dataset, geometry: xr.Dataset, t0, mjd: np.ndarray, *, source: dict, stations: list[str],

@@ -14,6 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from imod.progress import Progress
 from imod.structure.beam import DOF_NAMES
 
 
@@ -218,13 +219,16 @@ def check_km(K, M, *, source: str) -> float:
     """
     check_symmetric(K, name="K", source=source)
     check_symmetric(M, name="M", source=source)
+    progress = Progress("Sturm checks (LDL^T of M, of K - sigma M)", 2)
     neg, zero = inertia_negative(M)
+    progress.step()
     if neg or zero:
         raise FEMError(f"{source}: M is not positive definite ({neg} negative and {zero} zero pivots in its LDL^T); "
                        "expected a positive definite mass matrix (every free DOF with mass or rotary inertia)")
     scale = abs(K.diagonal()).max() / max(abs(M.diagonal()).max(), 1e-300)
     sigma = -SHIFT_RELATIVE * scale
     neg, zero = inertia_negative(sp.csc_matrix(K) - sigma * sp.csc_matrix(M))
+    progress.step()
     if neg or zero:
         raise FEMError(f"{source}: K is not positive semi-definite: {neg + zero} eigenvalue(s) of K phi = w^2 M phi "
                        f"below {sigma:.3g} rad^2/s^2 (Sturm count of K - sigma M by LDL^T inertia); expected none")
@@ -258,6 +262,9 @@ def solve_modes(K, M, n_modes: int, *, sigma_hz: float = 0.0, source: str = "K/M
         raise FEMError(f"{source}: asked for {n_modes} modes of a model with {n} DOF")
     scale = abs(K.diagonal()).max() / max(abs(M.diagonal()).max(), 1e-300)
     sigma = (2 * np.pi * sigma_hz) ** 2 - 1e-6 * scale if sigma_hz == 0.0 else (2 * np.pi * sigma_hz) ** 2
+    progress = Progress("eigen-solution")
+    method = "dense generalised eigh" if n <= 400 else f"shift-invert Lanczos at sigma = {sigma:.4g} rad2 s-2"
+    progress.start(f"{n_modes} modes of {n} DOF (K {K.nnz} and M {M.nnz} non-zeros), {method}")
     if n <= 400:
         import scipy.linalg as sla
         w2, phi = sla.eigh(K.toarray(), M.toarray(), subset_by_index=[0, n_modes - 1])
@@ -266,6 +273,7 @@ def solve_modes(K, M, n_modes: int, *, sigma_hz: float = 0.0, source: str = "K/M
         # model differed by ~1e-11 relative in the mode shapes (not reproducible bitwise)
         v0 = np.random.default_rng(0).standard_normal(n)
         w2, phi = spla.eigsh(K, k=n_modes, M=M, sigma=sigma, which="LM", v0=v0)
+    progress.finish(f"{w2.size} eigenvalues")
     order = np.argsort(w2)
     w2, phi = w2[order], phi[:, order]
     w2 = np.where(np.abs(w2) < 1e-9 * scale, 0.0, w2)
@@ -298,10 +306,16 @@ def modal_set_from_km(K, M, dof_node, dof_index, node_ids, node_xyz_m, n_modes: 
     """Solve K/M for the lowest modes and build the ``ModalSet`` with participation factors."""
     if K.shape[0] != dof_node.size:
         raise FEMError(f"{source}: K/M have {K.shape[0]} DOF but the DOF map lists {dof_node.size}")
+    progress = Progress("structure modal", steps=["Sturm checks", "eigen-solution", "participation factors"])
+    progress.start(f"{source}: {K.shape[0]} DOF, {np.asarray(node_ids).size} nodes, lowest {n_modes} modes")
+    progress.begin("Sturm checks", "K and M symmetric, M positive definite, K semi-definite (LDL^T inertia)")
     check_km(K, M, source=source)
+    progress.begin("eigen-solution")
     f, phi = solve_modes(K, M, n_modes, sigma_hz=sigma_hz, source=source)
+    progress.begin("participation factors")
     r = rigid_translation(dof_index)
     gamma = phi.T @ (M @ r)
     rigid = np.einsum("ij,ij->j", r, M @ r)
+    progress.finish(f"{f.size} modes, {f[0]:.3f} .. {f[-1]:.3f} Hz")
     return ModalSet(np.asarray(node_ids), np.asarray(node_xyz_m, float), np.asarray(dof_node), np.asarray(dof_index),
                     f, phi, np.ones(f.size), gamma, rigid, source)

@@ -15,6 +15,8 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from imod.progress import Progress
+
 
 def freqresp(A, B, C, D, f_hz) -> np.ndarray:
     """Frequency response G(j2πf) (n_f, n_out, n_in) of a continuous system via eigen-decomposition of A."""
@@ -103,6 +105,9 @@ def balanced_truncation(A, B, C, D, *, order: int | None = None, error_bound_rel
     else:
         rigid_states = np.zeros(A.shape[0], bool)
     e = ~rigid_states
+    progress = Progress("balanced truncation", steps=["Hankel singular values", "balred"])
+    progress.begin("Hankel singular values", f"{int(e.sum())} elastic states ({int(rigid_states.sum())} rigid kept), "
+                                             f"{B.shape[1]} inputs, {C.shape[0]} outputs")
     sys_e = ct.ss(A[np.ix_(e, e)], B[e], C[:, e], np.zeros_like(D))
     hsv = np.sort(np.real(np.asarray(ct.hankel_singular_values(sys_e))))[::-1]
     if order is None:
@@ -110,7 +115,9 @@ def balanced_truncation(A, B, C, D, *, order: int | None = None, error_bound_rel
         ok = np.flatnonzero(np.r_[tail, 0.0] <= (error_bound_relative or 0.0) * hsv[0])
         order = int(ok[0])
     order = int(min(max(order, 1), hsv.size))
+    progress.begin("balred", f"order {order} of {hsv.size}, {'matchdc' if dc_correction else 'truncate'}")
     red = ct.balred(sys_e, order, method="matchdc" if dc_correction else "truncate")
+    progress.finish()
     Ar, Br, Cr, Dr = (np.asarray(x) for x in (red.A, red.B, red.C, red.D))
     nr = int(rigid_states.sum())
     if nr:

@@ -39,6 +39,7 @@ from scipy import special
 
 from imod.io.netcdf import var
 from imod.photometry import Source, photon_flux_density
+from imod.progress import Progress
 from imod.vinci.fiber import coupling_amplitude_series, coupling_map, interpolate_map, zernike_pupil_basis
 from imod.vinci.instrument import Aperture, Instrument, spectral_channels
 
@@ -480,8 +481,15 @@ def synthesize_scans(paths: BeamPaths, instrument: Instrument, apertures: Sequen
 
     # coupling amplitudes per beam, node, frame (tilt averaged over each frame)
     pair = tuple(apertures[arm] for arm in instrument.beams)
-    eta_a, eta_b = (_arm_coupling(paths, arm, apertures[arm], instrument, sl, sub, sigma_nodes)
-                    for arm in instrument.beams)
+    progress = Progress("vinci synthesis", steps=["coupling", "coherent term", "detection"])
+    progress.begin("coupling", f"2 beams x {len(sigma_nodes)} wavelengths x {n_frames} frames "
+                               f"({'exact overlap' if any(paths.exact_coupling) else 'tilt table'})")
+    beams = Progress("vinci synthesis: beams coupled", 2)
+    etas = []
+    for arm in instrument.beams:
+        etas.append(_arm_coupling(paths, arm, apertures[arm], instrument, sl, sub, sigma_nodes))
+        beams.step()
+    eta_a, eta_b = etas
     flux = _coupled_flux(eta_a, eta_b, pair, instrument, source, dlam, w_cn, vis)
 
     # Coherent term at the simulation rate, averaged per frame. The channel sum
@@ -489,9 +497,11 @@ def synthesize_scans(paths: BeamPaths, instrument: Instrument, apertures: Sequen
     # H_n (bandwidth Δσ/2), tabulated on a fine OPD grid and linearly interpolated (relative error
     # < 1e-4 for the 0.02 µm grid step; checked against the direct sum in the unit tests).
     frame_of = np.repeat(np.arange(n_frames), sub)
+    progress.begin("coherent term", f"{n_frames * sub} samples x {len(sigma)} channels")
     phi = coherent_term(x, sigma, flux.coh_weights, flux.gamma[:, frame_of], chunk=chunk)
     phi_frame = phi.reshape(n_frames, sub).mean(axis=1)  # photons/s
 
+    progress.begin("detection", f"{n_frames} frames, {instrument.n_scans} scans")
     mean_ph = _mean_photons(instrument, flux, phi_frame)
     out = _detect(mean_ph, instrument)
     scan_frame = scan.reshape(n_frames, sub).mean(axis=1)
@@ -506,6 +516,7 @@ def synthesize_scans(paths: BeamPaths, instrument: Instrument, apertures: Sequen
         white_light_fringe_opd_m=wlf, sigma_m=sigma, dlambda_m=dlam, visibility=vis,
         kappa=instrument.kappa, sub_samples=sub, scan_speed_m_s=instrument.scan_speed_m_s, mean_photons=mean_ph,
     )
+    progress.finish()
     return out
 
 
