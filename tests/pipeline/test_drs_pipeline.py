@@ -18,6 +18,7 @@ from astropy.io import fits
 from imod.config.stations import load_station_table, station_staxyz_m
 from imod.drs.calibration import uniform_disk_vis2_broadband
 from imod.drs.oifits import read_oifits_vis2
+from imod.report.html import data_uri
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.pipeline
@@ -81,7 +82,8 @@ def test_visibility_report_written(wd):
     for name in ("drs_mu2_per_scan.png", "drs_mu2_histogram.png", "drs_fourier_vs_wavelet.png",
                  "drs_transfer_function.png"):
         assert (d / name).stat().st_size > 5000, name
-        assert f'src="{name}"' in page
+        assert f'alt="{name}"' in page
+        assert data_uri((d / name).read_bytes()) in page            # embedded: the page stands alone
 
 
 def test_bad_raw_file_fails_naming_file_and_hdu_and_writes_nothing(wd):

@@ -12,6 +12,7 @@ import xarray as xr
 
 from imod.drs.oifits import read_oifits_vis2
 from imod.drs.simulate_night import simulate_night
+from imod.report.html import data_uri
 
 pytestmark = pytest.mark.pipeline
 
@@ -53,7 +54,8 @@ def test_night_table_reports_missing_row_and_report_written(wd):
     assert "Uniform-disk fits" in page and "missing" in page and "Rejected scans" in page
     for name in ("night_transfer_function.png", "night_vis2.png", "night_qc.png"):
         assert (d / name).stat().st_size > 5000, name
-        assert f'src="{name}"' in page
+        assert f'alt="{name}"' in page
+        assert data_uri((d / name).read_bytes()) in page            # embedded: the page stands alone
 
 
 def test_bad_sheet_stops_planning_naming_sheet_row_and_column(wd, snakemake):

@@ -156,7 +156,8 @@ def test_single_arm_ut_case_runs_the_per_arm_subsystem(ut):
     assert "arm0.structure" in model.blocks and "fringe_sensor" not in model.blocks
     case_dir = ut.parents[2] / "cases/ut_single"
     html = (case_dir / "integrated_report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 4 and "Single arm" in html
+    assert html.count("data:image/png;base64,") >= 3 and "Single arm" in html
+    assert html.count("data:image/svg+xml;base64,") == 1     # the block diagram, as SVG
     assert not (case_dir / "vinci.nc").exists()
 
 

@@ -213,6 +213,22 @@ def test_too_much_gain_is_unstable():
     assert r["closed_loop_stable"] == 0.0
 
 
+@pytest.mark.parametrize("gain", [0.1, 0.2, 0.3])
+def test_gain_margin_of_an_integrator_loop_is_at_the_phase_crossover(gain):
+    """The gain margin is 1/|L| where arg L = -180 deg at f > 0, and scaling the gains by it reaches |1 + L| = 0;
+    python-control alone reported a crossover at 0 Hz with GM 0.668 for a stable I loop with k_i = 0.2 (the
+    integrator's pole makes L(z = 1) a huge real number of rounding sign)."""
+    ft = tracker(kind="I", integral_gain=gain)
+    r = loop_margins(ft)
+    assert r["closed_loop_stable"] == 1.0 and r["phase_crossover_hz"] > 1.0 and r["gain_margin"] > 1.0
+    f = np.linspace(1.0, 499.0, 200001)
+    L = frequency_response(loop_transfer_functions(ft)["open_loop"], f)
+    i = np.argmin(np.abs(np.angle(L) + np.pi))        # the phase crossover on a fine grid
+    assert abs(f[i] - r["phase_crossover_hz"]) < 0.05
+    assert r["gain_margin"] == pytest.approx(1.0 / abs(L[i]), rel=1e-3)
+    assert loop_margins(tracker(kind="I", integral_gain=gain * r["gain_margin"] * 1.02))["closed_loop_stable"] == 0.0
+
+
 # ---------------------------------------------------------------------------------------------- closed loop
 
 

@@ -108,7 +108,8 @@ def test_single_arm_report_page(runs, tmp_path):
     page = tmp_path / "integrated_report.html"
     build_integrated_report(one, None, str(page), case="single")
     text = page.read_text()
-    assert text.count("data:image/png;base64,") >= 4         # block diagram + piston, tilt, tip/tilt rejection
+    assert text.count("data:image/png;base64,") >= 3         # piston, tilt, tip/tilt rejection
+    assert text.count("data:image/svg+xml;base64,") == 1     # the block diagram, as SVG
     assert "Assembled model" in text and "Arm piston" in text and "Tip/tilt" in text
     assert "Single arm" in text and "coupling needs VINCI" in text
     assert "Fibre coupling efficiency" not in text and "residual OPD" not in text

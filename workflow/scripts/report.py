@@ -13,5 +13,6 @@ data = {
     for i, case in enumerate(cases)
 }
 links = {case: snakemake.input.drs_reports[i] for i, case in enumerate(cases)}
+lom_figures = list(snakemake.input.lom_figures) if "lom_figures" in snakemake.input.keys() else []
 build_report(data, snakemake.output.html, snakemake.output.summary, drs_reports=links,
-             pupil_figures=list(snakemake.input.pupil_figures), **snakemake.params.report)
+             pupil_figures=list(snakemake.input.pupil_figures), lom_figures=lom_figures, **snakemake.params.report)

@@ -1,7 +1,7 @@
 """OPD controller (OPDC) law and the linear model of the sampled fringe-tracking loop.
 
-The OPDC control law is not public [sourced: physics.md §4.2, Mérand et al. 2012 name only]. Model
-[proposal, physics.md §4.2]: a discrete PI on the FSU phase at the sensor rate, in velocity form
+The OPDC control law is not public [sourced: docs/physics.md §4.2, Mérand et al. 2012 name only]. Model
+[proposal, docs/physics.md §4.2]: a discrete PI on the FSU phase at the sensor rate, in velocity form
 
     u_k = u_{k-1} + k_i e_k + k_p (e_k - e_{k-1}),    e_k = -(measured OPD)_k,
 
@@ -359,6 +359,33 @@ def _first_crossing(freq: np.ndarray, mag: np.ndarray, level: float, rising: boo
     return float(f0 + (level - m0) * (f1 - f0) / (m1 - m0))
 
 
+def _margins_without_dc(open_loop) -> tuple[float, float, float, float, float]:
+    """python-control's margins of a loop with an integrator, without the spurious phase crossover at 0 Hz.
+
+    ``control.stability_margins`` evaluates L at z = 1, where the integrator's pole makes it a huge real number
+    whose sign is rounding: it can report a phase crossover at 0 rad/s with a gain margin < 1 for a stable loop
+    (I controller, k_i = 0.2: GM 0.668 at 0 Hz instead of 3.32 at 104 Hz). Crossovers at w = 0 are dropped; the
+    smallest gain margin at w > 0 is kept (inf if none), and the smallest phase margin (as python-control).
+
+    Returns
+    -------
+    tuple of float
+        gain margin [-], phase margin [deg], stability margin [-], phase crossover [rad/s], gain crossover [rad/s].
+    """
+    gms, pms, sms, wpcs, wgcs, _ = (np.atleast_1d(np.asarray(x, dtype=float))
+                                    for x in control.stability_margins(open_loop, returnall=True))
+    keep = wpcs > 0.0
+    if np.any(keep):
+        i = int(np.argmin(np.where(keep, gms, np.inf)))
+        gm, wpc = float(gms[i]), float(wpcs[i])
+    else:
+        gm, wpc = float("inf"), float("nan")
+    j = int(np.argmin(pms)) if pms.size else None
+    pm = float(pms[j]) if j is not None else float("inf")
+    wgc = float(wgcs[j]) if j is not None else float("nan")
+    return gm, pm, float(np.min(sms)) if sms.size else float("nan"), wpc, wgc
+
+
 def loop_margins(ft: FringeTracker) -> dict[str, float]:
     """Stability margins and bandwidths of the sampled fringe-tracking loop (python-control).
 
@@ -378,7 +405,7 @@ def loop_margins(ft: FringeTracker) -> dict[str, float]:
         strictly inside the unit circle).
     """
     tfs = loop_transfer_functions(ft)
-    gm, pm, sm, wpc, wgc, _ = control.stability_margins(tfs["open_loop"])
+    gm, pm, sm, wpc, wgc = _margins_without_dc(tfs["open_loop"])
     nyquist = 0.5 * float(ft.sensor.sample_rate_hz)
     freq = np.linspace(nyquist * 1e-4, nyquist, 20001)
     l_resp = frequency_response(tfs["open_loop"], freq)

@@ -28,7 +28,13 @@ from imod.drs.calibration import uniform_disk_vis2_broadband  # noqa: E402
 from imod.drs.night import CalibratorPoint, fit_uniform_disk, interpolate_transfer_function  # noqa: E402
 from imod.drs.wavelet import cwt  # noqa: E402
 from imod.io.atomic import atomic_path  # noqa: E402
+from imod.report.html import data_uri  # noqa: E402
 
+
+def _embedded(png_path: str | os.PathLike) -> str:
+    """The PNG written beside the page, as a data URI (the page stands alone, also inside Snakemake's report)."""
+    with open(png_path, "rb") as fh:
+        return data_uri(fh.read())
 
 def _save(fig, path: str | os.PathLike) -> None:
     with atomic_path(path) as tmp:
@@ -205,13 +211,16 @@ figcaption{{font-size:90%;color:#333}} td,th{{padding:2px 8px;border-bottom:1px 
 <p>Sheet <code>{html.escape(str(a.get('sheet', '')))}</code>; {a.get('n_calibrator_points', 0)} calibrator
 observations. Transfer function: {html.escape(str(a.get('transfer_function_method', '')))}.</p>
 <h2>Flags</h2><ul>{flag_html}</ul>
-<figure><img src="{os.path.basename(tf_png)}"><figcaption>Figure 1. Transfer function T² = μ²/V²_UD of each
+<figure><img src="{_embedded(tf_png)}" alt="{os.path.basename(tf_png)}">
+<figcaption>Figure 1. Transfer function T² = μ²/V²_UD of each
 calibrator observation (statistical error bars), the interpolation in time and the targets' interpolated T².
 </figcaption></figure>
-<figure><img src="{os.path.basename(vis2_png)}"><figcaption>Figure 2. Calibrated V² per target (total error) against
+<figure><img src="{_embedded(vis2_png)}" alt="{os.path.basename(vis2_png)}">
+<figcaption>Figure 2. Calibrated V² per target (total error) against
 projected baseline, with the fitted broadband uniform-disk model.</figcaption></figure>
 {_tables(ds, fits)}
-<figure><img src="{os.path.basename(qc_png)}"><figcaption>Figure 3. VINCI quality checks, one row per reduced file
+<figure><img src="{_embedded(qc_png)}" alt="{os.path.basename(qc_png)}">
+<figcaption>Figure 3. VINCI quality checks, one row per reduced file
 (first accepted scan): fringe power spectrum with the fringe band (green), the bias windows (orange) and the bias
 fit a + b f (red); wavelet map |W|² (complex Morlet) of the scan; photometry P_A, P_B of the file.
 </figcaption></figure>

@@ -23,7 +23,13 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from imod.io.atomic import atomic_path  # noqa: E402
+from imod.report.html import data_uri  # noqa: E402
 
+
+def _embedded(png_path: str | os.PathLike) -> str:
+    """The PNG written beside the page, as a data URI (the page stands alone, also inside Snakemake's report)."""
+    with open(png_path, "rb") as fh:
+        return data_uri(fh.read())
 
 def _save(fig, path: str | os.PathLike) -> None:
     with atomic_path(path) as tmp:
@@ -172,16 +178,20 @@ shape {html.escape(str(a.get('band_shape', '')))}; κ from {html.escape(str(a.ge
 bias {html.escape(str(a.get('bias_method', '')))};
 {a.get('background_frames', 0)} background frames.</p>
 {cal}
-<figure><img src="{os.path.basename(mu2_png)}"><figcaption>Figure 1. Squared coherence factor μ² per scan: Fourier
+<figure><img src="{_embedded(mu2_png)}" alt="{os.path.basename(mu2_png)}">
+<figcaption>Figure 1. Squared coherence factor μ² per scan: Fourier
 estimator (circles accepted, crosses rejected) and wavelet estimator (dots); line and band: batch mean and its
 bootstrap standard error.</figcaption></figure>
-<figure><img src="{os.path.basename(histogram_png)}"><figcaption>Figure 2. Histogram of the per-scan Fourier μ² of the
+<figure><img src="{_embedded(histogram_png)}" alt="{os.path.basename(histogram_png)}">
+<figcaption>Figure 2. Histogram of the per-scan Fourier μ² of the
 accepted and rejected scans.</figcaption></figure>
-<figure><img src="{os.path.basename(wavelet_png)}"><figcaption>Figure 3. Wavelet vs Fourier μ² per scan. The wavelet
+<figure><img src="{_embedded(wavelet_png)}" alt="{os.path.basename(wavelet_png)}">
+<figcaption>Figure 3. Wavelet vs Fourier μ² per scan. The wavelet
 estimator integrates |W|² over the fringe band and a ±{a.get('wavelet_window', 2.5)} coherence-length window
 around the packet; scans off the 1:1 line carry energy outside the packet (piston) or have a distorted packet.
 </figcaption></figure>
-<figure><img src="{os.path.basename(transfer_png)}"><figcaption>Figure 4. Transfer function: calibrator μ², its
+<figure><img src="{_embedded(transfer_png)}" alt="{os.path.basename(transfer_png)}">
+<figcaption>Figure 4. Transfer function: calibrator μ², its
 broadband uniform-disk model V², T² = μ²_cal / V²_model, the target μ² and calibrated V² (total error).
 </figcaption></figure>
 <h2>Rejected scans</h2><table><tr><th>scan</th><th>μ²</th><th>reason</th></tr>{rows}</table>

@@ -16,7 +16,8 @@ Sect. 3.2.3). Here:
 - with ``collapse=True``, groups with identical internal structure (more than two of them) are drawn
   once in full and the others as one box, e.g. ``arms 1-7 (same as arm0)``, which keeps 8 arms legible.
 
-Written with matplotlib's object API (no pyplot state), atomically (:func:`imod.io.atomic.atomic_path`).
+Written with matplotlib's object API (no pyplot state), atomically (:func:`imod.io.atomic.atomic_path`), as SVG
+(the report pages embed it scaled to the page width) or PNG.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import json
 import re
 from dataclasses import dataclass, field
 
+import matplotlib
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyBboxPatch, Patch, Rectangle
@@ -510,15 +512,16 @@ def draw_block_diagram(
     collapse: bool = True,
     check: bool = True,
     dpi: int = 110,
+    fmt: str | None = None,
 ) -> None:
-    """Draw ``model`` as a layered block diagram and write it as a PNG to ``path`` (atomically).
+    """Draw ``model`` as a layered block diagram and write it as SVG or PNG to ``path`` (atomically).
 
     Parameters
     ----------
     model : Model
         The block model.
     path : str or path-like
-        Destination PNG file (parent directories are created).
+        Destination file (parent directories are created): SVG (scalable, the report pages' format) or PNG.
     title : str, optional
         Figure title.
     collapse : bool, optional
@@ -526,13 +529,22 @@ def draw_block_diagram(
     check : bool, optional
         Run :meth:`Model.check` first (default) so that only consistent models are drawn.
     dpi : int, optional
-        Resolution [dots per inch].
+        Resolution of a PNG [dots per inch] (an SVG is drawn in points, 72 per inch of the figure size).
+    fmt : {"svg", "png"}, optional
+        File format; default: from the suffix of ``path`` (``.svg`` -> SVG, anything else PNG). The SVG has a
+        ``viewBox`` (it scales to any width), its glyphs as paths (no font dependence) and no date or random ids
+        (the same model gives the same bytes).
 
     Raises
     ------
     WiringError
         ``check=True`` and the model has wiring problems, or the model has no block.
+    ValueError
+        ``fmt`` is neither ``"svg"`` nor ``"png"``.
     """
+    fmt = (fmt or ("svg" if str(path).lower().endswith(".svg") else "png")).lower()
+    if fmt not in ("svg", "png"):
+        raise ValueError(f"fmt = {fmt!r}: expected 'svg' or 'png'")
     if check:
         model.check()
     if not model.blocks:
@@ -559,4 +571,8 @@ def draw_block_diagram(
     _draw_legend(fig, nodes, edges, rates, rate_colour)
 
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None})
+        if fmt == "svg":
+            with matplotlib.rc_context({"svg.hashsalt": "imod-block-diagram", "svg.fonttype": "path"}):
+                fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None})
+        else:
+            fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None})

@@ -2,7 +2,7 @@
 
 Modules
 -------
-html        shared pieces: figures as PNG bytes or data URIs, atomic page writes.
+html        shared pieces: figures as PNG bytes or PNG / SVG data URIs, page width, atomic page writes.
 cases       the all-cases report (``results/report/index.html``, ``summary.json``): Figure-8 scans, OPD, spectra.
 integrated  an integrated-model case page: block diagram, PSDs with/without each loop, rejection, coupling, budget.
 validation  model vs published VLTI measurements (``results/report/validation.html``, ``validation.json``).
@@ -18,6 +18,7 @@ _EXPORTS = {
     "build_validation": "imod.report.validation",
     "data_uri": "imod.report.html",
     "model_from_dict": "imod.report.integrated",
+    "page_png_data_uri": "imod.report.html",
     "png_bytes": "imod.report.html",
     "png_data_uri": "imod.report.html",
     "read_published": "imod.report.validation",
@@ -25,6 +26,7 @@ _EXPORTS = {
     "validation_rows": "imod.report.validation",
     "verdict": "imod.report.validation",
     "summarize": "imod.report.cases",
+    "svg_data_uri": "imod.report.html",
     "write_atomic": "imod.report.html",
 }
 __all__ = sorted(_EXPORTS)

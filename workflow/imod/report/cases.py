@@ -1,4 +1,5 @@
-"""HTML report a person reads: the Figure-8-style scans, OPD series, per-scan table, spectra.
+"""HTML report a person reads: the Figure-8-style scans (any number of cases, page width), the fringe-tracking
+loop's Bode / rejection figure, OPD series, per-scan table, pupil fields, LOM heat maps (when given), spectra.
 
 The page is self-contained (figures embedded as PNG data URIs) and written atomically, together with a
 ``summary.json`` of the headline numbers (white-light-fringe scatter per case, μ², V²).
@@ -18,7 +19,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from imod import __version__  # noqa: E402
-from imod.report.html import data_uri, png_data_uri, write_atomic  # noqa: E402
+from imod.report.html import (  # noqa: E402
+    PAGE_WIDTH_PX,
+    data_uri,
+    page_png_data_uri,
+    png_data_uri,
+    write_atomic,
+)
 
 
 def case_label(ds_vinci) -> str:
@@ -69,26 +76,114 @@ def summarize(data: dict) -> dict:
     return out
 
 
-def figure8(data: dict, scans_to_plot: int) -> str:
-    """Batch of scans per case side by side: I1 normalised to the batch mean against frame number."""
+#: Figure 8: cases side by side per row, at most this many columns (more cases: more rows)
+FIGURE8_MAX_COLUMNS = 2
+
+
+def figure8_figure(data: dict, scans_to_plot: int):
+    """Figure 8 of the paper for any number of cases: a batch of consecutive scans per case, page width.
+
+    Parameters
+    ----------
+    data : dict
+        ``{case: {"vinci": Dataset, ...}}``; per case ``vinci.nc`` with ``I1`` (frame) [ADU] and attributes
+        ``n_scans``, ``frames_per_scan``, ``fringe_tracking``.
+    scans_to_plot : int
+        Consecutive scans per case (at most the smallest ``n_scans``), one axis each.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``PAGE_WIDTH_PX / PAGE_DPI`` inches wide (the page width at ``PAGE_DPI``) whatever the number of cases:
+        the cases fill a grid of at most :data:`FIGURE8_MAX_COLUMNS` columns, row after row, each case a panel of
+        ``n`` stacked scan axes (I1 / batch mean against frame number) whose first axis is titled with the case;
+        the height grows with the rows of cases (1.25 in per scan row). The axes carry gids ``"<case>/scan<k>"``.
+    """
+    from matplotlib.figure import Figure
+
+    from imod.report.html import PAGE_DPI, PAGE_WIDTH_PX
+
     cases = list(data)
-    n = min(scans_to_plot, min(int(d["vinci"].attrs["n_scans"]) for d in data.values()))
-    fig, axes = plt.subplots(n, len(cases), figsize=(5.5 * len(cases), 1.6 * n + 0.6), sharex=True, sharey=True,
-                             squeeze=False)
-    for j, case in enumerate(cases):
+    n = max(1, min(scans_to_plot, min(int(d["vinci"].attrs["n_scans"]) for d in data.values())))
+    n_col = min(FIGURE8_MAX_COLUMNS, len(cases))
+    n_row = -(-len(cases) // n_col)
+    fig = Figure(figsize=(PAGE_WIDTH_PX / PAGE_DPI, n_row * (1.25 * n + 0.55) + 0.45), layout="constrained")
+    subs = np.atleast_1d(fig.subfigures(n_row, n_col, squeeze=False)).reshape(n_row, n_col)
+    scans = {}                              # per case: frames per scan, I1 / batch mean of the plotted scans
+    for case in cases:
         v = data[case]["vinci"]
         fps = int(v.attrs["frames_per_scan"])
         i1 = v["I1"].values
-        norm = i1 / i1.mean()
-        for k in range(n):
-            ax = axes[k, j]
+        scans[case] = (fps, (i1 / i1.mean())[: n * fps])
+    lo = min(float(x.min()) for _, x in scans.values())    # one intensity scale for every case
+    hi = max(float(x.max()) for _, x in scans.values())
+    for j in range(len(cases), n_row * n_col):
+        subs.flat[j].set_visible(False)
+    for sub, case in zip(subs.flat, cases, strict=False):
+        v = data[case]["vinci"]
+        fps, norm = scans[case]
+        axes = sub.subplots(n, 1, sharex=True, sharey=True, squeeze=False)[:, 0]
+        for k, ax in enumerate(axes):
             ax.plot(np.arange(1, fps + 1), norm[k * fps:(k + 1) * fps], lw=0.7, color="k")
             ax.set_ylabel(f"scan {k + 1}", fontsize=8)
-            if k == 0:
-                ax.set_title(f"{case}: {case_label(v)}", fontsize=9)
-        axes[-1, j].set_xlabel("frame number")
+            ax.tick_params(labelsize=7)
+            ax.set_gid(f"{case}/scan{k + 1}")
+        axes[0].set_title(f"{case}: {case_label(v)}", fontsize=9)
+        axes[-1].set_xlabel("frame number")
+        axes[0].set_xlim(1, fps)
+        axes[0].set_ylim(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
     fig.suptitle("VINCI scans, I1 normalised to the batch mean (cf. paper Fig. 8)", fontsize=10)
-    return png_data_uri(fig)
+    return fig
+
+
+def figure8(data: dict, scans_to_plot: int) -> str:
+    """Figure 8 (:func:`figure8_figure`) as a PNG data URI, ``PAGE_WIDTH_PX`` pixels wide.
+
+    Parameters
+    ----------
+    data : dict
+        As for :func:`figure8_figure`.
+    scans_to_plot : int
+        Consecutive scans per case.
+
+    Returns
+    -------
+    str
+        The data URI.
+    """
+    return page_png_data_uri(figure8_figure(data, scans_to_plot))
+
+
+def loop_section(data: dict) -> str:
+    """HTML of the fringe-tracking loop: Bode / rejection figure per distinct loop (:func:`imod.control.figures.
+    loop_figures`) with the measured rejection of the cases that close it.
+
+    Parameters
+    ----------
+    data : dict
+        ``{case: {"closed_loop": Dataset, ...}}``.
+
+    Returns
+    -------
+    str
+        ``<h2>`` and one ``<figure>`` per loop; empty if no record carries the loop's attributes.
+    """
+    from imod.control.figures import loop_figures
+
+    figs = loop_figures({case: d["closed_loop"] for case, d in data.items()})
+    if not figs:
+        return ""
+    out = "<h2>Fringe-tracking loop: Bode plot, margins and rejection</h2>"
+    for names, fig in figs:
+        out += (f'<figure><img src="{page_png_data_uri(fig)}" alt="fringe-tracking loop Bode plot"><figcaption>'
+                f"Cases {html.escape(names)}. Open-loop gain L (sensor rate, FSU boxcar + latency + OPD controller + "
+                "delay line) with the gain crossover f_c, the gain margin GM (at the -180° phase crossover) and the "
+                "phase margin PM; closed-loop rejection |S| = |1/(1+L)| and complementary |T| = |L/(1+L)| (the "
+                "sensor-noise transfer: residual OPD = S·piston − T·noise), with the rejection measured on the "
+                "simulated record (Welch PSD of the residual over that of the open-loop differential piston; above "
+                "|S| where the sensor noise dominates); residual budget |S|²·P_open + |T|²·P_noise against the "
+                "simulated residual.</figcaption></figure>")
+    return out
 
 
 def opd_figure(data: dict) -> str:
@@ -137,8 +232,33 @@ def coupling_figure(data: dict) -> str:
     return png_data_uri(fig)
 
 
+def lom_section(paths: list) -> str:
+    """HTML of the LOM sensitivity heat maps (PNG files, embedded), one per telescope type.
+
+    Parameters
+    ----------
+    paths : list of str
+        ``results/telescopes/<T>/optics/lom_sensitivity.png`` files (the type is the third path part from the end).
+
+    Returns
+    -------
+    str
+        ``<h2>`` and one ``<figure>`` per file; empty without files.
+    """
+    out = ""
+    for p in paths:
+        kind = Path(p).parts[-3]
+        out += (f'<figure><img src="{data_uri(Path(p).read_bytes())}" alt="LOM sensitivity {html.escape(kind)}">'
+                f"<figcaption>Linear optical model of the {html.escape(kind)} train: sensitivity of the beam state "
+                "(lateral pupil shift and size, Zernike coefficients, image position at the foci) to the rigid-body "
+                "translations and rotations of each mirror (central differences), each block (row group × "
+                "perturbation unit) divided by its largest |value|, written beside it.</figcaption></figure>")
+    return "<h2>Optical sensitivity (linear optical model)</h2>" + out if out else ""
+
+
 def build_report(data: dict, html_path: str, summary_path: str, *, title: str, scans_to_plot: int = 5,
-                 drs_reports: dict | None = None, pupil_figures: list | None = None) -> dict:
+                 drs_reports: dict | None = None, pupil_figures: list | None = None,
+                 lom_figures: list | None = None) -> dict:
     """Write the HTML report and the JSON summary; return the summary.
 
     Parameters
@@ -156,6 +276,9 @@ def build_report(data: dict, html_path: str, summary_path: str, *, title: str, s
         {case: path of the case's DRS visibility report}; linked relative to ``html_path``.
     pupil_figures : list of str, optional
         PNG files of the static exit-pupil fields (paper Fig. 1) of the telescope types in use; embedded.
+    lom_figures : list of str, optional
+        PNG files of the LOM sensitivity heat maps (:func:`imod.optics.figures.lom_figure`,
+        ``results/telescopes/<T>/optics/lom_sensitivity.png``) of the telescope types in use; embedded.
 
     Returns
     -------
@@ -195,11 +318,13 @@ def build_report(data: dict, html_path: str, summary_path: str, *, title: str, s
                    "Fig. 1), ray traced through the train with the VCM adjusted.</figcaption></figure>")
     if pupils:
         pupils = "<h2>Static exit-pupil fields (paper Figure 1)</h2>" + pupils
+    pupils += lom_section(lom_figures or [])
     ratio = summary.get("_ratio_wlf_scatter_off_over_on")
     ratio_txt = f"<p>White-light-fringe scatter ratio (off / on): <b>{ratio:.1f}</b></p>" if ratio else ""
     page = f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>{html.escape(title)}</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:auto}} table{{border-collapse:collapse}}
+<style>body{{font-family:sans-serif;max-width:{PAGE_WIDTH_PX}px;margin:auto}} table{{border-collapse:collapse}}
+img{{max-width:100%;height:auto}} figure{{margin:1em 0}}
 td,th{{border:1px solid #999;padding:2px 8px;text-align:right}} figcaption{{font-size:90%;color:#333}}</style>
 </head><body>
 <h1>{html.escape(title)}</h1>
@@ -216,6 +341,7 @@ it stays put.</figcaption></figure>
 <th>residual OPD rms [µm]</th><th>V² (μ², uncalibrated)</th><th>mean coupling ρ</th></tr>
 {''.join(stats)}</table>
 {ratio_txt}
+{loop_section(data)}
 <h2>Per-scan white-light-fringe position and μ²</h2>
 <table><tr><th>case</th><th>scan</th><th>WLF OPD, DRS [µm]</th><th>WLF OPD, true [µm]</th><th>μ²</th></tr>
 {''.join(rows)}</table>

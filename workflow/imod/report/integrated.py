@@ -1,6 +1,8 @@
-"""Report page of an integrated-model case: block diagram, OPD and tilt PSDs with and without each loop, cumulative
-rms, measured vs predicted rejection, coupling efficiency over time, rms budget of the beam state. A single-arm case
-(no baseline, no VINCI) shows the arm piston PSD / cumulative rms instead of the OPD residuals and no coupling."""
+"""Report page of an integrated-model case: block diagram (SVG, scaled to the page width), OPD and tilt PSDs with and
+without each loop, cumulative rms, the fringe-tracking loop's Bode / rejection figure (model margins, |S| and |T|,
+measured rejection), measured vs predicted tip/tilt rejection, coupling efficiency over time, rms budget of the beam
+state. A single-arm case (no baseline, no VINCI, no fringe tracking) shows the arm piston PSD / cumulative rms instead
+of the OPD residuals, and neither the fringe-tracking loop nor the coupling."""
 
 from __future__ import annotations
 
@@ -17,7 +19,13 @@ import numpy as np  # noqa: E402
 from scipy.signal import welch  # noqa: E402
 
 from imod.integrated.ports import Block, Model, Port  # noqa: E402
-from imod.report.html import data_uri, png_data_uri, write_atomic  # noqa: E402
+from imod.report.html import (  # noqa: E402
+    PAGE_WIDTH_PX,
+    page_png_data_uri,
+    png_data_uri,
+    svg_data_uri,
+    write_atomic,
+)
 
 
 def model_from_dict(d: dict) -> Model:
@@ -192,31 +200,82 @@ def budget_table(cl) -> str:
             + "".join(rows) + "</table>")
 
 
-def _diagram(cl, case: str) -> str:
-    """Block diagram of the stored wiring as a PNG data URI."""
+#: title of the block-diagram section (the page embeds the diagram as a scalable SVG)
+DIAGRAM_TITLE = "Assembled model (ports: size @ rate, unit; checked before the run)"
 
+
+def diagram_svg(cl, case: str) -> bytes:
+    """Block diagram of the wiring stored in ``closed_loop.nc`` (attribute ``block_model``) as SVG.
+
+    Parameters
+    ----------
+    cl : xarray.Dataset
+        The case's ``closed_loop.nc``.
+    case : str
+        Case name (diagram title).
+
+    Returns
+    -------
+    bytes
+        The SVG document (:func:`imod.integrated.diagram.draw_block_diagram`, root ``<svg>`` with a ``viewBox``).
+    """
     from imod.integrated.diagram import draw_block_diagram
 
     model = model_from_dict(json.loads(cl.attrs["block_model"]))
     with tempfile.TemporaryDirectory() as tmp:
-        png = Path(tmp) / "diagram.png"
-        draw_block_diagram(model, str(png), title=f"integrated model, case {case}")
-        return data_uri(png.read_bytes())
+        svg = Path(tmp) / "diagram.svg"
+        draw_block_diagram(model, str(svg), title=f"integrated model, case {case}")
+        return svg.read_bytes()
+
+
+def _diagram(cl, case: str) -> str:
+    """Block diagram of the stored wiring as an SVG data URI."""
+    return svg_data_uri(diagram_svg(cl, case))
+
+
+def _figure_html(title: str, src: str) -> str:
+    """Section of one figure; the block diagram (SVG) fills the page width, a click shows it at full size."""
+    if src.startswith("data:image/svg+xml"):
+        img = ("<div style='overflow-x:auto'><img src='" + src + "' alt='block diagram' style='width:100%' "
+               "title='click: full size / page width' onclick=\"this.style.width=this.style.width=='100%'?"
+               "'auto':'100%'\"></div><p style='font-size:90%'>Scalable (SVG): zoom in, or click for full size.</p>")
+    else:
+        img = f"<img src='{src}' style='max-width:100%;height:auto' alt='{html.escape(title)}'>"
+    return f"<h2>{html.escape(title)}</h2>{img}"
 
 
 def _page(case: str, summary: str, figs: list[tuple[str, str]], cl, note: str = "") -> str:
-    body = "".join(f"<h2>{html.escape(t)}</h2><img src='{src}' style='max-width:100%'>" for t, src in figs)
+    body = "".join(_figure_html(t, src) for t, src in figs)
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>integrated model: {html.escape(case)}</title>"
-            "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #999;padding:2px 6px;font-size:12px}</style></head><body>"
-            f"<h1>Integrated model, case {html.escape(case)}</h1><p>{summary}</p>{note}"
+            f"<style>body{{font-family:sans-serif;max-width:{PAGE_WIDTH_PX}px;margin:auto}}"
+            "table{border-collapse:collapse}td,th{border:1px solid #999;padding:2px 6px;font-size:12px}</style>"
+            f"</head><body><h1>Integrated model, case {html.escape(case)}</h1><p>{summary}</p>{note}"
             f"{body}<h2>Beam-state rms budget</h2>{budget_table(cl)}</body></html>")
+
+
+def loop_bode_figure(cl) -> str | None:
+    """Bode / rejection figure of the case's fringe-tracking loop (:func:`imod.control.figures.loop_figures`), with
+    the rejection measured on this record when the loop is closed; None without the loop's attributes.
+
+    Parameters
+    ----------
+    cl : xarray.Dataset
+        The case's ``closed_loop.nc`` (two or more arms).
+
+    Returns
+    -------
+    str or None
+        PNG data URI, page width.
+    """
+    from imod.control.figures import loop_figures
+
+    figs = loop_figures({"this case": cl})
+    return page_png_data_uri(figs[0][1]) if figs else None
 
 
 def _single_arm_page(cl, case: str) -> str:
     """Report of a single-arm case: the per-arm subsystem (no baseline, no fringe tracking, no VINCI)."""
-    figs = [("Assembled model (ports: size @ rate, unit; checked before the run)", _diagram(cl, case)),
-            ("Arm piston", piston_figure(cl)), ("Tip/tilt", tilt_figure(cl))]
+    figs = [(DIAGRAM_TITLE, _diagram(cl, case)), ("Arm piston", piston_figure(cl)), ("Tip/tilt", tilt_figure(cl))]
     rej = rejection_figure(cl)
     if rej:
         figs.append(("Fast tip/tilt loop: simulated rejection vs 1/(1+L)", rej))
@@ -256,8 +315,12 @@ def build_integrated_report(cl, vinci, html_path: str, *, case: str) -> None:
         return
     if vinci is None:
         raise ValueError(f"case {case!r}: {cl.sizes['arm']} arms need their vinci.nc for the coupling figure")
-    figs = [("Assembled model (ports: size @ rate, unit; checked before the run)", _diagram(cl, case)),
-            ("Optical path difference", opd_figure(cl)), ("Tip/tilt", tilt_figure(cl))]
+    figs = [(DIAGRAM_TITLE, _diagram(cl, case)), ("Optical path difference", opd_figure(cl))]
+    bode = loop_bode_figure(cl)
+    if bode:
+        figs.append(("Fringe-tracking loop: open-loop gain, margins, rejection |S| and |T| (model vs simulated)",
+                     bode))
+    figs.append(("Tip/tilt", tilt_figure(cl)))
     rej = rejection_figure(cl)
     if rej:
         figs.append(("Fast tip/tilt loop: simulated rejection vs 1/(1+L)", rej))
