@@ -1,11 +1,21 @@
 # VLTI integrated model: FEM/SMI structure, optics, disturbances, closed loops, VINCI, FITS and DRS.
-# Run from the repository root:  snakemake --cores 2   (config/config.yaml is the paper's case)
+# Run from the repository root:  snakemake   (profiles/default: all local cores; config/config.yaml is the paper's case)
 from snakemake.utils import min_version
 
 min_version("9.0")
 
 
 configfile: "config/config.yaml"
+
+
+# Snakemake's report (snakemake --report report.html after a run): every figure and page of the rules, by stage
+report: "workflow/report/workflow.rst"
+
+
+# Software: every rule names workflow/envs/imod.yaml (--sdm conda) and this image (--sdm apptainer), a local file
+# built from ./Dockerfile (no registry is reachable from the project's machines; README "Software environments").
+# Both hold environment.txt's pins; the tested installation is pip install -r environment.txt, without --sdm.
+container: "vlti-imod.sif"
 
 
 include: "workflow/rules/common.smk"

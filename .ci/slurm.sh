@@ -3,7 +3,7 @@
 # campaign through snakemake-executor-plugin-slurm; its artefacts must be identical to a local run's; the cluster
 # is torn down leaving no process behind. Fails loudly if apt, munge or Slurm are unavailable.
 # Usage (as root, from anywhere):  bash .ci/slurm.sh [venv]      (default venv: .venv-ci, else .venv)
-# Traps handled (../shared/reference/slurm.md): config at /etc/slurm/slurm.conf (the job step drops SLURM_CONF),
+# Traps handled (docs/dependencies.md §5): config at /etc/slurm/slurm.conf (the job step drops SLURM_CONF),
 # no accounting -> status command squeue with MinJobAge >= 3 x init seconds, runs wrapped in `timeout -k`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -133,6 +133,11 @@ ts=$(date +%s)
 log "Slurm run (--jobs $cpus): $(( $(date +%s) - ts )) s"
 grep -q "Job .* has been submitted with SLURM jobid" "$S/log/slurm.out" || die "no job went through Slurm"
 log "Slurm jobs submitted: $(grep -c 'has been submitted with SLURM jobid' "$S/log/slurm.out")"
+# the light rules (localrule: True) run beside Snakemake, never as Slurm jobs
+for r in campaign_aggregate campaign_report; do
+  grep -q "^localrule $r:" "$S/log/slurm.out" || die "rule $r did not run as a local rule"
+  ! grep -q "^rule $r:" "$S/log/slurm.out" || die "rule $r went to Slurm (it is a localrule)"
+done
 
 # ---- identical artefact data
 "$PY" - "$LOCAL" "$SLURM" "$CAMPAIGN" <<'PYCODE'

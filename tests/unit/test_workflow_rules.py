@@ -86,3 +86,65 @@ def test_structure_modal_input_is_the_external_fem_when_set(monkeypatch):
     cfg["telescopes"]["EX"]["structure"]["fem"]["file"] = d + "missing.uff"
     with pytest.raises(RuntimeError, match=r"'telescopes\.EX\.structure\.fem\.file' = '.*missing\.uff': file"):
         get(SimpleNamespace(telescope="EX"))
+
+
+OUTPUT = re.compile(r"^    output:\n((?:        .*\n|\s*\n)*)", re.M)
+ENTRY = re.compile(r"^        (\w+)=", re.M)
+
+
+def _output_entries(body):
+    """{name: text} of a rule's named outputs."""
+    m = OUTPUT.search(body)
+    if not m:
+        return {}
+    text = m.group(1)
+    starts = [(e.group(1), e.start()) for e in ENTRY.finditer(text)]
+    return {name: text[s:(starts[i + 1][1] if i + 1 < len(starts) else len(text))]
+            for i, (name, s) in enumerate(starts)}
+
+
+def test_every_figure_and_page_output_is_in_snakemakes_report():
+    """Issue 16: each PNG, HTML page or figures directory a rule writes is flagged with report() (a caption from
+    workflow/report/, a category), so ``snakemake --report`` holds every figure and page."""
+    missing, captions = [], set()
+    for f in _rule_files():
+        for rule, body in RULE.findall(f.read_text()):
+            for name, entry in _output_entries(body).items():
+                if re.search(r'\.(png|html|svg|pdf)"|figures"', entry):
+                    if not re.match(r"\[?report\(", entry.split("=", 1)[1].strip()):
+                        missing.append(f"{f.name}: rule {rule}: {name}")
+                    elif "category=" not in entry or "caption=" not in entry:
+                        missing.append(f"{f.name}: rule {rule}: {name} (no caption or category)")
+                    captions.update(re.findall(r'caption="\.\./report/([\w.]+\.rst)"', entry))
+    assert not missing, f"figure/page outputs not in Snakemake's report: {missing}"
+    absent = sorted(c for c in captions if not (RULES.parent / "report" / c).is_file())
+    assert not absent, f"captions missing in workflow/report/: {absent}"
+    assert (RULES.parent / "report" / "workflow.rst").is_file()
+    assert 'report: "workflow/report/workflow.rst"' in (RULES.parents[1] / "Snakefile").read_text()
+
+
+LIGHT_RULES = {"pupil_field_figure", "lom_figure", "report", "integrated_report", "validation", "drs_report",
+               "night_report", "campaign_aggregate", "campaign_report"}
+
+
+def test_light_rules_run_beside_snakemake():
+    """Issue 16: the report, aggregate and figure rules (seconds each) are local rules, never cluster jobs."""
+    local = set()
+    for f in _rule_files():
+        for rule, body in RULE.findall(f.read_text()):
+            if re.search(r"^    localrule: True$", body, re.M):
+                local.add(rule)
+    assert local == LIGHT_RULES
+
+
+@pytest.mark.parametrize("caption", sorted((RULES.parent / "report").glob("*.rst")), ids=lambda p: p.name)
+def test_report_captions_are_valid_restructuredtext(caption):
+    """Snakemake renders the captions with docutils: a stray |x| (substitution) or a broken list is a warning in
+    ``snakemake --report`` and shows as an error box in the report."""
+    import io
+
+    from docutils.core import publish_doctree
+
+    messages = io.StringIO()
+    publish_doctree(caption.read_text(), settings_overrides={"warning_stream": messages, "report_level": 2})
+    assert not messages.getvalue(), messages.getvalue()

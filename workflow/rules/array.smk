@@ -18,5 +18,7 @@ rule array_geometry:
     resources:
         mem_mb=1000,
         runtime=10,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/array_geometry.py"

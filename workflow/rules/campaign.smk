@@ -24,6 +24,10 @@ rule campaign_aggregate:
     resources:
         mem_mb=1000,
         runtime=10,
+    # reads two small artefacts per case: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/campaign_aggregate.py"
 
@@ -33,10 +37,14 @@ rule campaign_report:
         aggregate="results/campaigns/{campaign}/aggregate.nc",
         benchmarks=get_campaign_benchmarks,
     output:
-        html="results/campaigns/{campaign}/report.html",
+        html=report("results/campaigns/{campaign}/report.html", caption="../report/campaign_report.rst",
+                    category="Campaign", subcategory="{campaign}",
+                    labels={"campaign": "{campaign}", "figure": "report page"}),
         summary="results/campaigns/{campaign}/summary.json",
         runtimes="results/campaigns/{campaign}/runtimes.tsv",
-        figures=expand("results/campaigns/{{campaign}}/figures/{fig}.png", fig=CAMPAIGN_FIGURES),
+        figures=[report(f"results/campaigns/{{campaign}}/figures/{fig}.png", caption="../report/campaign_figure.rst",
+                        category="Campaign", subcategory="{campaign}", labels={"campaign": "{campaign}", "figure": fig})
+                 for fig in CAMPAIGN_FIGURES],
     params:
         figures=CAMPAIGN_FIGURES,
         code=script_code("campaign_report.py"),
@@ -49,5 +57,9 @@ rule campaign_report:
     resources:
         mem_mb=1000,
         runtime=10,
+    # six small figures: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/campaign_report.py"

@@ -1,14 +1,94 @@
 # Shared helpers: config validation (before any job runs), resolved cases, config slices for params.
+import copy
+import os
+import re
+
 import yaml
+from snakemake.sourcecache import LocalSourceFile
 
 from imod.campaign.expansion import expand_campaign
 from imod.config.cases import ConfigError, is_integrated, resolve_cases
-from imod.config.schema import load_yaml
+from imod.config.schema import deep_merge, load_yaml
 from imod.provenance import code_digest
 
 
 with open(workflow.source_path("../schemas/config.schema.yaml")) as _fh:
     SCHEMA = yaml.safe_load(_fh)
+
+# Paths: results and the user's data are relative to the working directory (--directory); the data the workflow
+# ships (data/..., named so by config/config.yaml and the schema defaults) are found in the workflow's own copy when
+# the working directory has no such file, so the workflow runs as a Snakemake module or deployed by snakedeploy
+# (a working directory with only config/). A relative path that exists in the working directory always wins.
+_SHIPPED_PATH = re.compile(r"[\w.+-]+(/[\w.+-]+)+")
+
+
+# this file's directory (workflow/rules) as Snakemake knows it: a local path, or a remote source (a module from GitHub)
+_RULES_DIR = workflow.current_basedir
+
+
+def shipped_path(path):
+    """``path`` (a config value) as the rules and scripts open it: unchanged when it is absolute, exists relative to
+    the working directory or is no workflow file; else the workflow's copy (a local workflow: the file itself, so a
+    prescription finds the file it appends beside it; a remote one: ``workflow.source_path``'s cached copy)."""
+    if not isinstance(path, str) or not _SHIPPED_PATH.fullmatch(path) or os.path.exists(path):
+        return path
+    if isinstance(_RULES_DIR, LocalSourceFile):
+        candidate = os.path.normpath(os.path.join(_RULES_DIR.get_path_or_uri(secret_free=True), "..", "..", path))
+    else:
+        try:
+            candidate = str(workflow.source_path(f"../../{path}"))
+        except Exception:  # the remote workflow has no such file
+            return path
+    return candidate if os.path.isfile(candidate) else path
+
+
+def _resolve_shipped(node):
+    """Every path-like string of a config (or of the schema: its defaults) through shipped_path, in place."""
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in items:
+        if isinstance(v, (dict, list)):
+            _resolve_shipped(v)
+        elif isinstance(v, str):
+            node[k] = shipped_path(v)
+
+
+def _resolve_shipped_config(cfg):
+    _resolve_shipped(cfg)
+    # the prescription of a telescope type without optics.prescription: data/optics/<kind>.yaml (imod.telescope);
+    # named explicitly only where that file is the workflow's copy, so runs in a clone keep their params
+    for tel in (cfg.get("telescopes") or {}).values():
+        if isinstance(tel, dict) and not (tel.get("optics") or {}).get("prescription") and tel.get("kind"):
+            default = f"data/optics/{tel['kind']}.yaml"
+            if shipped_path(default) != default:
+                tel["optics"] = {**(tel.get("optics") or {}), "prescription": shipped_path(default)}
+
+
+def _changed(before, after):
+    """The leaves of ``after`` that differ from ``before`` (same nesting)."""
+    if isinstance(before, dict) and isinstance(after, dict):
+        out = {k: _changed(before.get(k), v) for k, v in after.items() if before.get(k) != v}
+        return out
+    return after
+
+
+def _campaign_overrides():
+    """The command-line config that expand_campaign merges over ``campaign.base``, with the shipped paths of both
+    (the base file's ``data/...`` too) through shipped_path; unchanged when there is no command-line config."""
+    over = workflow.config_settings.overwrite_config
+    if not over:
+        return over
+    over = copy.deepcopy(over)
+    _resolve_shipped(over)
+    base = (config.get("campaign") or {}).get("base")
+    if isinstance(base, str) and os.path.isfile(base):
+        loaded = load_yaml(base)
+        resolved = copy.deepcopy(loaded)
+        _resolve_shipped_config(resolved)
+        over = deep_merge(_changed(loaded, resolved), over)
+    return over
+
+
+_resolve_shipped(SCHEMA)
 
 # A config with a `campaign:` section (config/campaigns/<name>.yaml) expands into its cases (imod.campaign.expansion);
 # CAMPAIGN is None otherwise and CASES are the config's own `cases`.
@@ -19,13 +99,14 @@ CAMPAIGN = None
 _OVERRIDE = workflow.config_settings.overwrite_config or {}
 if "cases" in _OVERRIDE:
     config["cases"] = _OVERRIDE["cases"]
+_resolve_shipped_config(config)
 try:
     # Snakemake parses the config files itself with plain PyYAML, which keeps the last of two equal keys without a
     # word; re-reading them with imod's loader refuses duplicated keys (file and line named).
     for _path in workflow.configfiles:
         load_yaml(_path)
     if config.get("campaign"):
-        CAMPAIGN = expand_campaign(config, SCHEMA, root=".", overrides=workflow.config_settings.overwrite_config)
+        CAMPAIGN = expand_campaign(config, SCHEMA, root=".", overrides=_campaign_overrides())
         CASES = CAMPAIGN.resolved
     else:
         CASES = resolve_cases(config, SCHEMA, root=".")

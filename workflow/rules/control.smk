@@ -20,5 +20,7 @@ rule closed_loop:
     resources:
         mem_mb=case_mem_mb("closed_loop", 2000),
         runtime=15,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/closed_loop.py"

@@ -19,5 +19,7 @@ rule disturbances:
     resources:
         mem_mb=case_mem_mb("disturbances", 1000),
         runtime=15,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/disturbances.py"

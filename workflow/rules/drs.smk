@@ -32,6 +32,8 @@ rule drs:
     resources:
         mem_mb=case_mem_mb("drs", 2000),
         runtime=15,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/drs.py"
 
@@ -56,6 +58,8 @@ rule drs_observation:
     resources:
         mem_mb=2000,
         runtime=15,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/drs.py"
 
@@ -64,15 +68,18 @@ rule drs_report:
     input:
         drs="results/{drs_kind}/{name}/drs.nc",
     output:
-        html="results/{drs_kind}/{name}/drs_report.html",
+        html=report("results/{drs_kind}/{name}/drs_report.html", caption="../report/drs_report.rst",
+                    category="DRS", subcategory="{name}", labels={"batch": "{name}", "figure": "report page"}),
         mu2=report("results/{drs_kind}/{name}/drs_mu2_per_scan.png", caption="../report/drs_mu2_per_scan.rst",
-                   category="DRS", subcategory="{name}"),
+                   category="DRS", subcategory="{name}", labels={"batch": "{name}", "figure": "mu2 per scan"}),
         hist=report("results/{drs_kind}/{name}/drs_mu2_histogram.png", caption="../report/drs_mu2_histogram.rst",
-                    category="DRS", subcategory="{name}"),
+                    category="DRS", subcategory="{name}", labels={"batch": "{name}", "figure": "mu2 histogram"}),
         wav=report("results/{drs_kind}/{name}/drs_fourier_vs_wavelet.png",
-                   caption="../report/drs_fourier_vs_wavelet.rst", category="DRS", subcategory="{name}"),
+                   caption="../report/drs_fourier_vs_wavelet.rst", category="DRS", subcategory="{name}",
+                   labels={"batch": "{name}", "figure": "Fourier vs wavelet"}),
         tf=report("results/{drs_kind}/{name}/drs_transfer_function.png",
-                  caption="../report/drs_transfer_function.rst", category="DRS", subcategory="{name}"),
+                  caption="../report/drs_transfer_function.rst", category="DRS", subcategory="{name}",
+                  labels={"batch": "{name}", "figure": "transfer function"}),
     params:
         report=get_drs_report_params,
         code=script_code("drs_report.py"),
@@ -85,6 +92,10 @@ rule drs_report:
     resources:
         mem_mb=1000,
         runtime=10,
+    # four figures of one batch: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/drs_report.py"
 

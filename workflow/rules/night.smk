@@ -29,6 +29,8 @@ rule night:
     resources:
         mem_mb=2000,
         runtime=30,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/night.py"
 
@@ -37,13 +39,15 @@ rule night_report:
     input:
         table="results/nights/{night}/night.nc",
     output:
-        html="results/nights/{night}/report.html",
+        html=report("results/nights/{night}/report.html", caption="../report/night_report.rst", category="Night",
+                    subcategory="{night}", labels={"night": "{night}", "figure": "report page"}),
         tf=report("results/nights/{night}/night_transfer_function.png",
-                  caption="../report/night_transfer_function.rst", category="Night", subcategory="{night}"),
+                  caption="../report/night_transfer_function.rst", category="Night", subcategory="{night}",
+                  labels={"night": "{night}", "figure": "transfer function"}),
         vis2=report("results/nights/{night}/night_vis2.png", caption="../report/night_vis2.rst",
-                    category="Night", subcategory="{night}"),
+                    category="Night", subcategory="{night}", labels={"night": "{night}", "figure": "vis2"}),
         qc=report("results/nights/{night}/night_qc.png", caption="../report/night_qc.rst", category="Night",
-                  subcategory="{night}"),
+                  subcategory="{night}", labels={"night": "{night}", "figure": "quality control"}),
     params:
         night=get_night_params,
         code=script_code("night_report.py"),
@@ -56,5 +60,9 @@ rule night_report:
     resources:
         mem_mb=1000,
         runtime=10,
+    # three figures of one night: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/night_report.py"

@@ -17,6 +17,8 @@ rule pupil_field:
     threads: 1  # one ray trace of n_points^2 rays, numpy single-threaded
     resources:
         mem_mb=1000,  # a few (n, 3, 3) complex arrays for 128^2 rays
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/pupil_field.py"
 
@@ -36,6 +38,8 @@ rule lom:
     threads: 1  # sequential finite differences (about 10 traces of 1e4 rays per perturbation)
     resources:
         mem_mb=1000,  # per-surface ray arrays of 1e4 rays
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/optics_lom.py"
 
@@ -44,12 +48,39 @@ rule pupil_field_figure:
     input:
         field="results/telescopes/{telescope}/optics/pupil_field.nc",
     output:
-        png="results/telescopes/{telescope}/optics/pupil_field.png",
+        png=report("results/telescopes/{telescope}/optics/pupil_field.png", caption="../report/pupil_field.rst",
+                   category="Optics", subcategory="{telescope}",
+                   labels={"telescope": "{telescope}", "figure": "static exit-pupil field"}),
     params:
         code=script_code("optics_figure.py"),
     log:
         "results/logs/pupil_field_figure/{telescope}.log",
     benchmark:
         "results/benchmarks/pupil_field_figure/{telescope}.tsv"
+    # one small figure: runs beside Snakemake, never a cluster job
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
+    script:
+        "../scripts/optics_figure.py"
+
+
+rule lom_figure:
+    input:
+        lom="results/telescopes/{telescope}/optics/lom.nc",
+    output:
+        png=report("results/telescopes/{telescope}/optics/lom_sensitivity.png", caption="../report/lom_figure.rst",
+                   category="Optics", subcategory="{telescope}",
+                   labels={"telescope": "{telescope}", "figure": "LOM sensitivities"}),
+    params:
+        code=script_code("optics_figure.py"),
+    log:
+        "results/logs/lom_figure/{telescope}.log",
+    benchmark:
+        "results/benchmarks/lom_figure/{telescope}.tsv"
+    # one heat map (~1 s): runs beside Snakemake, never a cluster job
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/optics_figure.py"

@@ -13,9 +13,11 @@ rule report:
             "results/telescopes/{telescope}/optics/pupil_field.png",
             telescope=sorted({a["telescope"] for c in PAIR_CASES.values() for a in c["array"]["arms"]}),
         ),
+        lom_figures=get_report_lom_figures,
         pair_cases=get_report_pair_cases,
     output:
-        html="results/report/index.html",
+        html=report("results/report/index.html", caption="../report/report_index.rst", category="All cases",
+                    labels={"page": "all-cases report (paper Fig. 8)"}),
         summary="results/report/summary.json",
     params:
         report=get_report_params(),
@@ -30,6 +32,10 @@ rule report:
     resources:
         mem_mb=2000,
         runtime=15,
+    # reads the cases' artefacts and draws figures: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/report.py"
 
@@ -39,7 +45,9 @@ rule integrated_report:
         # closed_loop.nc, and vinci.nc for a case with >= 2 arms (a single arm has no VINCI)
         unpack(get_integrated_report_inputs),
     output:
-        html="results/cases/{case}/integrated_report.html",
+        html=report("results/cases/{case}/integrated_report.html", caption="../report/integrated_report.rst",
+                    category="Integrated model", subcategory="{case}",
+                    labels={"case": "{case}", "page": "integrated-model report"}),
     params:
         code=script_code("integrated_report.py"),
     log:
@@ -51,6 +59,10 @@ rule integrated_report:
     resources:
         mem_mb=1000,
         runtime=10,
+    # a few figures of one case: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/integrated_report.py"
 
@@ -59,13 +71,14 @@ rule integrated_report:
 # disturbances, VINCI/DRS results of the cases with >= 2 arms
 rule validation:
     input:
-        published="data/validation/vlti_published.csv",
+        published=VALIDATION_TABLE,
         closed_loop=expand("results/cases/{case}/closed_loop.nc", case=CASES),
         disturbances=expand("results/cases/{case}/disturbances.nc", case=CASES),
         vinci=expand("results/cases/{case}/vinci.nc", case=PAIR_CASES),
         drs=expand("results/cases/{case}/drs.nc", case=PAIR_CASES),
     output:
-        html="results/report/validation.html",
+        html=report("results/report/validation.html", caption="../report/validation.rst", category="Validation",
+                    labels={"page": "model vs published VLTI measurements"}),
         json="results/report/validation.json",
     params:
         cases=get_validation_cases(),
@@ -80,5 +93,9 @@ rule validation:
     resources:
         mem_mb=1500,
         runtime=10,
+    # one page and one figure: seconds, beside Snakemake
+    localrule: True
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/validation.py"

@@ -1,4 +1,9 @@
 # Inputs and params of the report rules (workflow/rules/report.smk).
+
+# the published VLTI figures the validation page compares with (shipped with the workflow: common.smk shipped_path)
+VALIDATION_TABLE = shipped_path("data/validation/vlti_published.csv")
+
+
 def get_report_params():
     return next(iter(CASES.values()))["report"]
 
@@ -10,6 +15,13 @@ def get_report_pair_cases(wildcards):
                             "all-cases report compares VINCI/DRS results and needs a case with >= 2 arms (single-arm "
                             "cases: results/cases/<case>/integrated_report.html)")
     return []
+
+
+def get_report_lom_figures(wildcards):
+    """LOM heat maps of the telescope types the integrated cases use (their lom.nc is built anyway; piston-model
+    cases need no LOM, so none is computed for the report alone)."""
+    types = sorted({a["telescope"] for c in PAIR_CASES.values() if is_integrated(c) for a in c["array"]["arms"]})
+    return [f"results/telescopes/{t}/optics/lom_sensitivity.png" for t in types]
 
 
 def get_integrated_report_inputs(wildcards):

@@ -18,6 +18,8 @@ rule structure_fem:
         "results/logs/structure_fem/{telescope}.log",
     benchmark:
         "results/benchmarks/structure_fem/{telescope}.tsv"
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/structure_fem.py"
 
@@ -37,6 +39,8 @@ rule structure_modal:
         "results/logs/structure_modal/{telescope}.log",
     benchmark:
         "results/benchmarks/structure_modal/{telescope}.tsv"
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/structure_modal.py"
 
@@ -54,6 +58,8 @@ rule structure_plant:
         "results/logs/structure_plant/{telescope}.log",
     benchmark:
         "results/benchmarks/structure_plant/{telescope}.tsv"
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/structure_plant.py"
 
@@ -64,7 +70,11 @@ rule structure_reduce:
         modal="results/telescopes/{telescope}/structure/modal.nc",
     output:
         plant="results/telescopes/{telescope}/structure/plant_reduced.nc",
-        figures=directory("results/telescopes/{telescope}/structure/figures"),
+        # the figures of the reduction (Hankel singular values, effective mass, Bode, PSDs, mode shapes), one
+        # report entry each
+        figures=report(directory("results/telescopes/{telescope}/structure/figures"), patterns=["{figure}.png"],
+                       caption="../report/structure_figures.rst", category="Structure", subcategory="{telescope}",
+                       labels={"telescope": "{telescope}", "figure": "{figure}"}),
     params:
         reduce=get_structure_reduce_params,
         code=script_code("structure_reduce.py"),
@@ -74,5 +84,7 @@ rule structure_reduce:
         "results/logs/structure_reduce/{telescope}.log",
     benchmark:
         "results/benchmarks/structure_reduce/{telescope}.tsv"
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/structure_reduce.py"

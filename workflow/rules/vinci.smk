@@ -21,6 +21,8 @@ rule vinci:
     resources:
         mem_mb=case_mem_mb("vinci", 1000),
         runtime=15,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/vinci.py"
 
@@ -44,5 +46,7 @@ rule vinci_fits:
     resources:
         mem_mb=case_mem_mb("vinci_fits", 1000),
         runtime=10,
+    conda:
+        "../envs/imod.yaml"
     script:
         "../scripts/vinci_fits.py"

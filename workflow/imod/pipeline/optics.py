@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import xarray as xr
 
 from imod.optics.pupil import pupil_field_dataset
@@ -14,9 +16,34 @@ def optics_prescription(telescope: dict) -> str:
     return OpticsSettings.from_config(telescope.get("optics")).prescription_path(telescope["kind"])
 
 
+#: the repository the package is part of (``workflow/imod/pipeline/optics.py`` -> its root): its data/ is the data the
+#: workflow ships
+_WORKFLOW_ROOT = Path(__file__).resolve().parents[3]
+
+
+def _shipped_name(path: str) -> str:
+    """``path`` as the config names a shipped file: the workflow's copy (an absolute path inside the repository, as
+    the workflow resolves ``data/...`` when it runs as a module) becomes ``data/...``; any other path unchanged.
+    So the artefacts' attributes do not depend on where the workflow lives."""
+    p = Path(path)
+    if p.is_absolute() and p.resolve().is_relative_to(_WORKFLOW_ROOT):
+        return p.resolve().relative_to(_WORKFLOW_ROOT).as_posix()
+    return str(path)
+
+
+def _named_as_shipped(ds: xr.Dataset, path: str) -> xr.Dataset:
+    name = _shipped_name(path)
+    if name != str(path):
+        for key in ("prescription", "model"):
+            if isinstance(ds.attrs.get(key), str):
+                ds.attrs[key] = ds.attrs[key].replace(str(path), name)
+    return ds
+
+
 def pupil_field_stage(name: str, telescope: dict) -> xr.Dataset:
     """Static exit-pupil field of a telescope type (ray traced through its optical train, VCM adjusted)."""
-    return pupil_field_dataset(name, Telescope.from_config(telescope))
+    tel = Telescope.from_config(telescope)
+    return _named_as_shipped(pupil_field_dataset(name, tel), tel.prescription_path)
 
 
 def lom_stage(telescope: dict) -> xr.Dataset:
@@ -24,7 +51,7 @@ def lom_stage(telescope: dict) -> xr.Dataset:
     from imod.optics.lom import lom_dataset
 
     tel = Telescope.from_config(telescope)
-    return lom_dataset(tel.prescription_path, tel.optics)
+    return _named_as_shipped(lom_dataset(tel.prescription_path, tel.optics), tel.prescription_path)
 
 
 def field_rotated_loms(loms: dict, plants: dict, telescopes: dict, *, root: str = ".") -> dict:
