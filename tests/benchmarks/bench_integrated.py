@@ -1,20 +1,30 @@
-"""Issue 6 benchmark: eight UT arms (reduced structure, N = 37) for 10 s at 4 kHz through the integrated model.
+"""Issues 6 and 17 benchmark: eight UT arms (the reduced structure plant of ``plant_reduced.nc``: N = 37 states at
+issue 6, 116 with the fidelity issue's model) for 10 s at 4 kHz through the integrated model.
 
 Prints, in one run on this machine:
 
 1. the project's integrated closed loop (:func:`imod.pipeline.integrated.integrated_closed_loop_stage`: structure,
-   frames, LOM, tip/tilt loops, lateral pupil, fringe tracking) in the default multi-rate configuration
-   (tip/tilt and FSU at 1 kHz): wall time and real-time factor;
-2. the same model single-rate (all loops at 4 kHz, noise off, linear range) against python-control
-   ``interconnect`` + ``forced_response`` of the identical discrete closed loop: wall times, ratio (target >= 20x)
-   and the maximum relative difference of the outputs (beam states and path OPD);
-3. the FLOP floor of the model (dense reduced plant + folded LOM per arm per step, loops) at this machine's
-   measured DGEMM rate, and our wall time over it (target <= 3x).
+   frames, LOM, vibration lines, tip/tilt loops, lateral pupil, the FSU's full-wavefront single-mode coupling per
+   sensor sample, fringe tracking) in the default multi-rate configuration (tip/tilt and FSU at 1 kHz): wall time
+   and real-time factor, best and **median** of ``--repeat`` runs (target >= 50x as a median);
+2. the same model through the reference path (issue 17: ``imod.integrated.closed_loop.FAST_PATH = False``,
+   ``imod.vinci.fiber.COUPLING_THREADS = 1``: the vibration lines of ``imod.structure.vibration`` and the serial
+   coupling): its wall times, and the largest difference of every output variable of ``closed_loop.nc`` from it,
+   relative to that variable's largest magnitude (target <= 1e-9);
+3. the work floor of the model at this machine's rates measured in the same run: the GEMM-type FLOPs (dense reduced
+   plant + folded LOM per arm and step incl. the structure preroll, loops, vibration lines into the beam state, the
+   coupling's OPD map per FSU sample) at the measured DGEMM peak and SGEMM rate of the coupling's own shapes, plus
+   the transcendentals (cos, sin, exp per pupil pixel and FSU sample; cos, sin per vibration-line sample) and the
+   Gaussian draws of the vibration lines at their measured numpy rates; the median wall time over the floor on 2
+   cores (target <= 3x);
+4. the single-rate model against python-control ``interconnect`` + ``forced_response`` of the identical discrete
+   closed loop: wall times, ratio (target >= 20x) and the maximum relative difference of the outputs.
 
 Needs ``results/telescopes/UT/structure/plant_reduced.nc`` and ``results/telescopes/UT/optics/lom.nc``
 (``snakemake --cores 2 results/telescopes/UT/structure/plant_reduced.nc results/telescopes/UT/optics/lom.nc``).
 
-    .venv/bin/python tests/benchmarks/bench_integrated.py [--seconds 10] [--arms 8] [--skip-peer]
+    .venv/bin/python tests/benchmarks/bench_integrated.py [--seconds 10] [--arms 8] [--repeat 5] [--skip-peer]
+        [--profile]
 """
 
 from __future__ import annotations
@@ -203,12 +213,167 @@ def _time(f):
     return time.perf_counter() - t0
 
 
+class reference_path:
+    """Context: the unoptimised path of issue 17 (serial coupling, reference vibration lines)."""
+
+    def __enter__(self):
+        import imod.integrated.closed_loop as cl
+        import imod.vinci.fiber as fiber
+
+        self.saved = (cl.FAST_PATH, fiber.COUPLING_THREADS)
+        cl.FAST_PATH, fiber.COUPLING_THREADS = False, 1
+        return self
+
+    def __exit__(self, *exc):
+        import imod.integrated.closed_loop as cl
+        import imod.vinci.fiber as fiber
+
+        cl.FAST_PATH, fiber.COUPLING_THREADS = self.saved
+
+
+class one_thread:
+    """Context: the fast path with its worker threads off (coupling, vibration lines, structure outputs)."""
+
+    def __enter__(self):
+        import imod.integrated.closed_loop as cl
+        import imod.structure.simulate as sim
+        import imod.vinci.fiber as fiber
+
+        self.saved = (cl.VIBRATION_THREADS, fiber.COUPLING_THREADS, sim.OUTPUT_THREADS)
+        cl.VIBRATION_THREADS = fiber.COUPLING_THREADS = sim.OUTPUT_THREADS = 1
+        return self
+
+    def __exit__(self, *exc):
+        import imod.integrated.closed_loop as cl
+        import imod.structure.simulate as sim
+        import imod.vinci.fiber as fiber
+
+        cl.VIBRATION_THREADS, fiber.COUPLING_THREADS, sim.OUTPUT_THREADS = self.saved
+
+
+def max_differences(ds: xr.Dataset, ref: xr.Dataset) -> tuple[float, str, float]:
+    """Largest |ds - ref| / max |ref| over the numeric data variables, its variable, and the largest absolute one."""
+    worst, name, worst_abs = 0.0, "", 0.0
+    for k in ref.data_vars:
+        if not np.issubdtype(ref[k].dtype, np.number):
+            continue
+        a, b = np.asarray(ds[k].values, float), np.asarray(ref[k].values, float)
+        d = np.abs(a - b).max(initial=0.0)
+        rel = d / max(np.abs(b).max(initial=0.0), 1e-300)
+        worst_abs = max(worst_abs, d)
+        if rel > worst:
+            worst, name = rel, k
+    return worst, name, worst_abs
+
+
+def work_counts(cfg: dict, plants: dict, loms: dict, transforms: dict, n_arms: int, n_t: int, n_pre: int) -> dict:
+    """The model's necessary work in one run, by kind: GEMM-type FLOPs (float64 and the coupling's float32),
+    transcendentals (float32 coupling, float64 vibration lines) and Gaussian draws."""
+    from imod.control.injection import fsu_pupil_field
+    from imod.pipeline.integrated import arm_vibrations
+
+    tel = cfg["telescopes"]["UT"]
+    p = plants["UT"]
+    n, m = p.sizes["state"], p.sizes["input"]
+    labels = build_arms(telescopes=[tel], telescope_names=["UT"], stations=STATIONS[:1], plants=plants, loms=loms,
+                        transforms=transforms, control=cfg["control"], source=cfg["source"],
+                        atmosphere=cfg["atmosphere"])[0].state_labels
+    q = len(labels)
+    # structure (dense floor, issue 6's count: A x + B u and the folded outputs per run step; the structure preroll
+    # is left out, which makes the floor lower) and loops
+    f64 = n_arms * (2 * n * n + 2 * n * m + 2 * q * (n + m) + 2 * q * 2 + 40) * n_t
+    # the tighter count of the same work with the structure in modal form (imod.structure.simulate): 2x2 rotation
+    # blocks (8 flop per pair), B u, the folded outputs C x + D u
+    f64_modal = n_arms * (4 * n + 2 * n * m + 2 * q * (n + m) + 2 * q * 2 + 40) * n_t
+    arms = cfg["array"]["arms"]
+    vib = arm_vibrations([cfg["telescopes"][a["telescope"]] for a in arms], [a["station"] for a in arms],
+                         has_lom=[True] * n_arms)
+    lines = sum(len(v.lines) for v in vib if v is not None)
+    drift = sum(sum(ln.drift_hz > 0 for ln in v.lines) for v in vib if v is not None)
+    mirrors = sum(len(v.mirrors) for v in vib if v is not None)
+    f64 += 2 * q * mirrors * n_t                                 # S[:, tz] x(t) into the beam state
+    f64_modal += 2 * q * mirrors * n_t
+    fs = cfg["control"]["fringe_sensor"]
+    n_s = -(-n_t // int(round(cfg["control"]["simulation_rate_hz"] / fs["sample_rate_hz"])))
+    grid = FringeSensorConfig.from_config(fs).coupling_grid_points
+    field, _ = fsu_pupil_field(1.0, tel["central_obscuration_ratio"], grid)
+    n_pix = int(np.count_nonzero(field))
+    k_modes = sum(1 for s in labels if s.startswith("Z") and s[1:].isdigit() and int(s[1:]) >= 2)  # Z2.. rows
+    f32 = n_arms * n_s * (2 * n_pix * k_modes + 2 * n_pix * 2 + 8 * n_pix)   # OPD map, y.shift map, overlap
+    return {"f64": f64, "f64_modal": f64_modal, "f32": f32, "n_pix": n_pix, "k_modes": k_modes, "n_s": n_s,
+            "lines": lines,
+            "t32": 3 * n_pix * n_s * n_arms,                    # cos, sin, exp per pixel and FSU sample
+            "t64": 2 * lines * n_t,                              # cos, sin per line sample
+            "normals": (2 * lines + drift) * n_t, "n": n, "m": m, "q": q}
+
+
+def measured_rates(w: dict, reps: int = 5) -> dict:
+    """This machine's rates for each kind of work, one core, measured now (best of ``reps``)."""
+    rng = np.random.default_rng(0)
+    big = rng.standard_normal((1500, 1500))
+    if os.environ.get("OPENBLAS_NUM_THREADS") == "1":
+        out = {"dgemm": 2 * 1500**3 / min(_time(lambda: big @ big) for _ in range(reps))}
+    else:
+        out = {"dgemm": dgemm_rate_one_core()}
+    chunk = max(1, 2**17 // w["n_pix"])
+    b = rng.standard_normal((w["n_pix"], w["k_modes"])).astype(np.float32)
+    c = rng.standard_normal((w["k_modes"], chunk)).astype(np.float32)
+    o = np.empty((w["n_pix"], chunk), np.float32)
+    per = 50
+    out["sgemm_shape"] = 2 * b.size * chunk * per / min(
+        _time(lambda: [np.matmul(b, c, out=o) for _ in range(per)]) for _ in range(reps))
+    x = (rng.standard_normal(o.shape) * 0.5).astype(np.float32)          # phases of order 1 rad (the model's)
+    t32 = min(_time(lambda: (np.cos(x, out=o), np.sin(x, out=o), np.exp(x, out=o))) for _ in range(reps))
+    out["t32"] = 3 * x.size / t32
+    ph = np.cumsum(np.full(40000, 2 * np.pi * 50 / 4000.0))
+    o64 = np.empty_like(ph)
+    out["t64"] = 2 * ph.size / min(_time(lambda: (np.cos(ph, out=o64), np.sin(ph, out=o64))) for _ in range(reps))
+    out["normals"] = ph.size / min(_time(lambda: rng.standard_normal(out=o64)) for _ in range(reps))
+    return out
+
+
+def floor_seconds(w: dict, r: dict, modal: bool = False) -> float:
+    """One-core floor [s]: each kind of work at its measured rate (elementwise passes not counted); ``modal``: the
+    structure counted in its modal form (the tighter floor) instead of issue 6's dense 2 N^2."""
+    return (w["f64_modal" if modal else "f64"] / r["dgemm"] + w["f32"] / r["sgemm_shape"] + w["t32"] / r["t32"]
+            + w["t64"] / r["t64"] + w["normals"] / r["normals"])
+
+
+def profile_stages(cfg, dist, plants, loms, transforms, label: str) -> None:
+    """Where the time goes: cumulative seconds of the model's stages (cProfile, so ~10% slower than the timing)."""
+    import cProfile
+    import pstats
+
+    pr = cProfile.Profile()
+    pr.enable()
+    run_ours(cfg, dist, plants, loms, transforms)
+    pr.disable()
+    st = pstats.Stats(pr).stats
+    stages = [("FSU coupling (fsu_coupling_from_beam_state)", "fsu_coupling_from_beam_state"),
+              ("  of which the overlap (coupling_amplitude_series)", "coupling_amplitude_series"),
+              ("  of which the period means (period_mean)", "period_mean"),
+              ("vibration lines (_vibration_and_sensing)", "_vibration_and_sensing"),
+              ("vibration tables (arm_vibrations: CSV)", "arm_vibrations"),
+              ("structure (structure_beam_state)", "structure_beam_state"),
+              ("tip/tilt + pupil loops (simulate_arm_loops)", "simulate_arm_loops"),
+              ("fringe tracking (simulate_fringe_tracking)", "simulate_fringe_tracking"),
+              ("closed_loop.nc variables (integrated_dataset)", "integrated_dataset"),
+              ("total (integrated_closed_loop_stage)", "integrated_closed_loop_stage")]
+    print(f"profile, {label}:")
+    for text, fn in stages:
+        t = sum(v[3] for k, v in st.items() if k[2] == fn)
+        print(f"  {text:52s} {t:7.3f} s")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--arms", type=int, default=8)
     ap.add_argument("--skip-peer", action="store_true")
     ap.add_argument("--repeat", type=int, default=5, help="timed runs of ours (best and median are printed)")
+    ap.add_argument("--reference-repeat", type=int, default=5, help="timed runs of the reference path, each right "
+                    "after a fast run")
+    ap.add_argument("--profile", action="store_true", help="print where the time goes, reference and fast path")
     args = ap.parse_args()
     cfg = config(args.arms)
     fs = cfg["control"]["simulation_rate_hz"]
@@ -218,36 +383,79 @@ def main():
     plants, loms = {"UT": plant, "UTb": plant}, {"UT": lom, "UTb": lom}
     transforms = structure_transforms(loms, plants, {t: cfg["telescopes"][t] for t in ("UT", "UTb")})
     dist = disturbances(cfg, args.arms, n_t, fs)
+    n_pre = dist.sizes["preroll"]
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
-    print(f"{args.arms} UT arms, {args.seconds} s at {fs:.0f} Hz ({n_t} steps), N = 37, BLAS threads {threads}")
+    print(f"{args.arms} UT arms, {args.seconds} s at {fs:.0f} Hz ({n_t} steps, preroll {n_pre}), reduced plant N = "
+          f"{plant.sizes['state']} states, BLAS "
+          f"threads {threads}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+    w = work_counts(cfg, plants, loms, transforms, args.arms, n_t, n_pre)
 
-    # FLOP floor: dense reduced plant + folded output (44 beam states) per arm per step, + loop arithmetic
-    p = plants["UT"]
-    n, m = p.sizes["state"], p.sizes["input"]
-    q = len(build_arms(telescopes=[cfg["telescopes"]["UT"]], telescope_names=["UT"], stations=STATIONS[:1],
-                       plants=plants, loms=loms, transforms=transforms, control=cfg["control"], source=cfg["source"],
-                       atmosphere=cfg["atmosphere"])[0].state_labels)
-    flop_step = 2 * n * n + 2 * n * m + 2 * q * (n + m) + 2 * q * 2 + 40
-    flops = flop_step * args.arms * n_t
+    # reference path: its outputs (its wall times are taken below, interleaved with the fast runs)
+    with reference_path():
+        ref = run_ours(cfg, dist, plants, loms, transforms)[0]
+    if args.profile:
+        with reference_path():
+            profile_stages(cfg, dist, plants, loms, transforms, "reference path")
+        profile_stages(cfg, dist, plants, loms, transforms, "fast path")
 
-    # Each timed run is paired with a DGEMM-rate measurement just before it (the machine's speed drifts), so every
-    # run has its own floor; best and median of the ratios are printed. A run's result is released before the next
-    # run (the outputs are deterministic: the last one is kept): holding results makes every run write ~150 MB of
-    # memory the process has not used, and on this virtual machine the first write to guest memory that is not
-    # backed by the host costs ~10x a normal write (measured: 113 MB in 0.32 s vs 0.03 s), which times the
-    # hypervisor, not the model.
+    # Each timed run is paired with a measurement of the machine's rates just before it (the machine's speed
+    # drifts, other users), so every run has its own floor; best and median of the ratios are printed. A run's
+    # result is released before the next run (the outputs are deterministic: the last one is kept): holding results
+    # makes every run write ~150 MB of memory the process has not used, and on this virtual machine the first write
+    # to guest memory that is not backed by the host costs ~10x a normal write, which times the hypervisor.
     times, ratios, rates = [], [], []
     ds = run_ours(cfg, dist, plants, loms, transforms)[0]          # warm-up (imports, caches)
-    for _ in range(args.repeat):
+    # Each fast run is followed by a reference run (--reference-repeat of them): the pair sees the same load, and
+    # the median of the per-pair ratios is the speed-up.
+    t_ref, pair = [], []
+    for k in range(args.repeat):
         del ds
-        rates.append(dgemm_rate())
+        rates.append(measured_rates(w))
         ds, t = run_ours(cfg, dist, plants, loms, transforms)
         times.append(t)
-        ratios.append(t / (flops / rates[-1]))
+        ratios.append(t / (floor_seconds(w, rates[-1]) / 2))
+        if k < args.reference_repeat:
+            with reference_path():
+                t_ref.append(run_ours(cfg, dist, plants, loms, transforms)[1])
+            pair.append(t / t_ref[-1])
     t_multi, t_med = min(times), float(np.median(times))
-    print(f"ours, multi-rate (TT/FSU 1 kHz): {t_multi:.3f} s (best of {args.repeat}; median {t_med:.3f} s)  "
-          f"real-time factor {args.seconds / t_multi:.1f}; FT residual rms "
+    rel, name, dabs = max_differences(ds, ref)
+    print(f"ours, multi-rate (TT/FSU 1 kHz): median {t_med:.3f} s, best {t_multi:.3f} s of {args.repeat} "
+          f"(all: {' '.join(f'{t:.3f}' for t in times)}); real-time factor median {args.seconds / t_med:.1f}, "
+          f"best {args.seconds / t_multi:.1f} (target >= 50 median); FT residual rms "
           f"{ds['residual_opd_rms'].values.max() * 1e9:.1f} nm")
+    print(f"reference path: median {np.median(t_ref):.3f} s of {len(t_ref)} (real-time factor "
+          f"{args.seconds / np.median(t_ref):.1f}); fast / reference, median of the {len(pair)} interleaved pairs = "
+          f"{np.median(pair):.2f} (all: {' '.join(f'{x:.2f}' for x in pair)})")
+    with one_thread():
+        t_one = [run_ours(cfg, dist, plants, loms, transforms)[1] for _ in range(args.reference_repeat)]
+    print(f"fast path on one thread (coupling, vibration-line and structure-output threads 1): median "
+          f"{np.median(t_one):.3f} s of {len(t_one)}; one thread / reference = "
+          f"{np.median(t_one) / np.median(t_ref):.2f} (the reference keeps the structure's 2 output threads)")
+    print(f"  outputs vs reference: largest difference {rel:.2e} of the variable's largest magnitude ({name}); "
+          f"largest absolute {dabs:.2e} in the variable's units (target <= 1e-9 relative)")
+    r = {k: float(np.median([x[k] for x in rates])) for k in rates[0]}
+    f1 = floor_seconds(w, r)
+    print(f"work: {w['f64']:.3e} flop float64 (structure {w['n']} states x {w['m']} inputs {w['q']} "
+          f"beam states, loops, {w['lines']} vibration lines), {w['f32']:.3e} flop float32 (coupling: {w['n_pix']} "
+          f"pixels x {w['k_modes']} modes x {w['n_s']} FSU samples x {args.arms} arms), {w['t32']:.3e} float32 "
+          f"cos/sin/exp, {w['t64']:.3e} float64 cos/sin, {w['normals']:.3e} normal draws")
+    print(f"rates (one core, median of the per-run measurements): DGEMM {r['dgemm'] / 1e9:.1f} GFLOP/s (1500^3), "
+          f"SGEMM of the coupling shape {r['sgemm_shape'] / 1e9:.1f} GFLOP/s, float32 cos/sin/exp "
+          f"{r['t32'] / 1e9:.2f} G/s, float64 cos/sin {r['t64'] / 1e9:.3f} G/s, normals {r['normals'] / 1e9:.3f} G/s")
+    parts = {"float64 GEMM": w["f64"] / r["dgemm"], "coupling SGEMM": w["f32"] / r["sgemm_shape"],
+             "coupling cos/sin/exp": w["t32"] / r["t32"], "line cos/sin": w["t64"] / r["t64"],
+             "line draws": w["normals"] / r["normals"]}
+    print("floor parts (one core): " + ", ".join(f"{k} {v:.3f} s" for k, v in parts.items()))
+    print(f"floor: {f1:.3f} s on one core, {f1 / 2:.3f} s on 2 cores (real-time factor at the floor "
+          f"{2 * args.seconds / f1:.1f}); ours / 2-core floor per run: median {np.median(ratios):.2f}, best "
+          f"{min(ratios):.2f} (target <= 3; all: {' '.join(f'{x:.2f}' for x in ratios)}); ours / one-core floor "
+          f"median {t_med / f1:.2f}")
+    fm = floor_seconds(w, r, modal=True)
+    print(f"tighter floor, the structure in modal form ({w['f64_modal']:.3e} flop float64): {fm:.3f} s on one core, "
+          f"{fm / 2:.3f} s on 2 cores (real-time factor at that floor {2 * args.seconds / fm:.1f}); ours / it: median "
+          f"{t_med / (fm / 2):.2f}")
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
     single = copy.deepcopy(cfg)
     c = single["control"]
@@ -273,16 +481,7 @@ def main():
     print(f"ours, single-rate (all 4 kHz):    {t_ours:.3f} s  real-time factor {args.seconds / t_ours:.1f}; "
           f"FT residual rms {ours['residual_opd_rms'].values.max() * 1e9:.1f} nm")
 
-    rate = float(np.median(rates))
-    floor = flops / rate
-    print(f"FLOP floor: {flop_step} flop/arm/step x {args.arms} arms x {n_t} steps = {flops:.3e} flop; DGEMM "
-          f"{min(rates) / 1e9:.1f}-{max(rates) / 1e9:.1f} GFLOP/s (all cores, measured before each run) -> floor "
-          f"{flops / max(rates):.3f}-{flops / min(rates):.3f} s")
-    print(f"  ours multi-rate / floor (per run): best {min(ratios):.2f}, median {np.median(ratios):.2f} (target <= 3; "
-          f"all: {' '.join(f'{r:.2f}' for r in ratios)}); single-rate / median floor {t_ours / floor:.2f}")
-    rate1 = dgemm_rate_one_core()
-    print(f"  at the one-core DGEMM peak {rate1 / 1e9:.1f} GFLOP/s: floor {flops / rate1:.3f} s; multi-rate / floor "
-          f"= {t_multi / (flops / rate1):.2f} (the loops' recursions are serial, only the structure GEMMs use 2 cores)")
+    print(f"  single-rate / 2-core floor of the multi-rate work {t_ours / (f1 / 2):.2f}")
     if args.skip_peer:
         return
     arm_models = build_arms(telescopes=[single["telescopes"]["UT"]] * args.arms,

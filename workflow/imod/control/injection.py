@@ -98,7 +98,16 @@ def period_mean(a: np.ndarray, m: int) -> np.ndarray:
     pad = n_block * m - n_time
     if pad:
         a = np.concatenate([a, np.repeat(a[..., -1:], pad, axis=-1)], axis=-1)
-    return a.reshape(a.shape[:-1] + (n_block, m)).mean(axis=-1)
+    r = a.reshape(a.shape[:-1] + (n_block, m))
+    if m >= 8 or r.size == 0:
+        return r.mean(axis=-1)
+    # numpy sums fewer than 8 elements in order: the same sum and division as mean(axis=-1), without its slow
+    # reduction over a short strided axis (~4x faster)
+    s = r[..., 0].copy()
+    for k in range(1, m):
+        s += r[..., k]
+    s /= m
+    return s
 
 
 def _mode_radius(wavelength_m: float, pupil_diameter_m: float) -> float:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,10 +30,12 @@ from imod.integrated.model import (
 from imod.integrated.params import ArmTelescope, LateralPupil, TipTilt, TipTiltSource
 from imod.integrated.ports import Model
 from imod.io.netcdf import var
+from imod.progress import Progress
 
 __all__ = ["LATERAL_MIRROR", "SINGLE_ARM_NOTE", "TIPTILT_MIRROR", "TIPTILT_OUTPUT", "ArmVibration", "ArmsRun",
            "beam_state_labels", "build_arm_models", "centroid_noise_rad", "integrated_dataset", "sensed_structure_opl",
-           "simulate_arms", "single_arm_piston_dataset", "structure_inputs", "vibration_beam_state"]
+           "line_displacements", "simulate_arms", "single_arm_piston_dataset", "structure_inputs",
+           "vibration_beam_state"]
 
 #: mirror carrying the fast tip/tilt correction per telescope kind (paper Sect. 3.2.1: "M2 (UT) or M6 (AT)")
 TIPTILT_MIRROR = FAST_TIPTILT_MIRROR
@@ -43,6 +46,11 @@ TIPTILT_MIRROR = FAST_TIPTILT_MIRROR
 LATERAL_MIRROR = "M10"
 #: focal-plane output where the tip/tilt sensor sits (transmitted Coudé focus, paper Sect. 3.2.1)
 TIPTILT_OUTPUT = "coude_focus"
+#: the optimised simulation path (issue 17): vibration lines by :func:`line_displacements`, threaded over arms;
+#: False: the reference path (:func:`imod.structure.vibration.vibration_displacements`, serial), equal to ~1e-15
+FAST_PATH = True
+#: worker threads over the arms' vibration lines (``IMOD_VIBRATION_THREADS=1``: one core)
+VIBRATION_THREADS = int(os.environ.get("IMOD_VIBRATION_THREADS", min(2, os.cpu_count() or 1)))
 #: closed_loop.nc attr ``fringe_tracking_note`` of a single-arm case
 SINGLE_ARM_NOTE = ("single arm: no baseline, so no fringe tracking (fringe sensor, OPD controller, delay-line "
                    "correction) and no VINCI/FITS/DRS; delay_line_opd = 0, path_opd = piston_opd")
@@ -360,7 +368,7 @@ def _tz_columns(arm: ArmModel, mirrors: Sequence[str]) -> list[int]:
 
 
 def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sample_rate_hz: float,
-                         out: np.ndarray) -> dict:
+                         out: np.ndarray, reference: bool = False) -> dict:
     """Add one arm's vibration beam state S[:, <mirror>_tz] x(t) into ``out`` (n_state, n_time) in place.
 
     Parameters
@@ -374,6 +382,9 @@ def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sampl
         [Hz]
     out : ndarray, shape (n_state, n_time)
         Beam state, added to.
+    reference : bool
+        The unoptimised path (:func:`imod.structure.vibration.vibration_displacements`, the beam state formed
+        and its rms taken): the reference of the fast path (equal to ~1e-15 relative).
 
     Returns
     -------
@@ -388,16 +399,90 @@ def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sampl
     if arm.lom is None:
         raise ValueError(f"telescope {arm.telescope!r}: vibration lines need a LOM")
     cols = _tz_columns(arm, vib.mirrors)
-    x = vibration_displacements(vib.lines, list(vib.mirrors), sample_rate_hz=sample_rate_hz, n_samples=n_time,
-                                seed=vib.seed, drift_time_s=vib.drift_time_s)
-    zv = np.zeros((len(arm.state_labels), n_time))
-    add_product(zv, arm.lom[:, cols], x)
+    make = vibration_displacements if reference else line_displacements
+    x = make(vib.lines, list(vib.mirrors), sample_rate_hz=sample_rate_hz, n_samples=n_time, seed=vib.seed,
+             drift_time_s=vib.drift_time_s)
     iz1 = arm.state_labels.index("Z1")
     w = arm.lom[iz1, cols]
     table = np.array([np.sqrt(sum(ln.opl_rms_m ** 2 for ln in vib.lines if ln.mirror == m)) for m in vib.mirrors])
-    out += zv
-    return {"displacement": x, "beam_rms": rms_about_mean(zv), "opd_rms": np.abs(w) * rms_about_mean(x),
-            "table_opl_rms": table, "piston": zv[iz1], "mirrors": list(vib.mirrors)}
+    m = arm.lom[:, cols]
+    if reference:
+        zv = np.zeros((len(arm.state_labels), n_time))
+        add_product(zv, m, x)
+        out += zv
+        beam_rms, piston = rms_about_mean(zv), zv[iz1]
+    else:
+        # z_v = M x is not formed: its rms from the moments of x (mean M s1 / n, mean square diag(M X X^T M^T) / n,
+        # the same formula as rms_about_mean), M x added to out in one GEMM pass
+        s1, s2 = x @ np.ones(n_time) / n_time, (x @ x.T) / n_time
+        beam_rms = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", m, s2, m) - (m @ s1) ** 2, 0.0))
+        piston = w @ x
+        add_product(out, m, x)
+    return {"displacement": x, "beam_rms": beam_rms, "opd_rms": np.abs(w) * rms_about_mean(x),
+            "table_opl_rms": table, "piston": piston, "mirrors": list(vib.mirrors)}
+
+
+def line_displacements(lines: list, mirrors: list[str], *, sample_rate_hz: float, n_samples: int, seed: int,
+                       drift_time_s: float = 10.0) -> np.ndarray:
+    """:func:`imod.structure.vibration.vibration_displacements` (the reference) with fewer passes per line.
+
+    The same generator draws in the same order and the same envelope and frequency-wander filters (the envelope's
+    real and imaginary parts filtered as two real rows); the line is ``sqrt(2) (Re(env) cos(phase) - Im(env)
+    sin(phase))`` (the real part of ``env exp(i phase)`` without the complex exponential and product). Equal to
+    the reference to rounding (~1e-15 relative, ``tests/unit/test_integrated_fast_path.py``).
+
+    Parameters
+    ----------
+    lines : list of imod.structure.vibration.VibrationLine
+    mirrors : list of str
+        Output rows.
+    sample_rate_hz : float
+        [Hz]
+    n_samples : int
+    seed : int
+        ``default_rng(seed)`` draws the lines in list order.
+    drift_time_s : float
+        Correlation time of the frequency wander [s].
+
+    Returns
+    -------
+    ndarray, shape (len(mirrors), n_samples)
+        Mirror-normal displacement [m].
+    """
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(seed)
+    n = int(n_samples)
+    out = np.zeros((len(mirrors), n))
+    dt = 1.0 / sample_rate_hz
+    c = np.empty(n)
+    for line in lines:
+        sigma = line.displacement_rms_m
+        rho = np.exp(-np.pi * line.width_hz * dt)
+        # the envelope's real and imaginary parts as two real rows: the same draws (real part first) and the same
+        # products and filter recursion as the complex series of the reference (its coefficients are real)
+        w = rng.standard_normal((2, n))
+        w *= sigma / np.sqrt(2.0)
+        w0 = np.array([complex(w[0, 0], w[1, 0])])
+        w0 /= np.sqrt(max(1.0 - rho ** 2, 1e-300))                  # complex / real, as the reference divides
+        w[0, 0], w[1, 0] = w0[0].real, w0[0].imag
+        env = lfilter([np.sqrt(1.0 - rho ** 2)], [1.0, -rho], w, axis=-1)
+        freq = np.full(n, line.frequency_hz)
+        if line.drift_hz > 0:
+            r = np.exp(-dt / drift_time_s)
+            e = rng.standard_normal(n + 1) * line.drift_hz
+            e[1:] *= np.sqrt(1.0 - r ** 2)
+            freq = freq + lfilter([1.0], [1.0, -r], e)[1:]
+        phase = 2 * np.pi * rng.uniform() + 2 * np.pi * np.cumsum(freq) * dt
+        row = out[mirrors.index(line.mirror)]
+        np.cos(phase, out=c)
+        c *= env[0]
+        np.sin(phase, out=phase)
+        phase *= env[1]
+        c -= phase
+        c *= np.sqrt(2.0)
+        row += c
+    return out
 
 
 def sensed_structure_opl(arm: ArmModel, inputs: np.ndarray, mirrors: Sequence[str], *, preroll: int) -> np.ndarray:
@@ -490,9 +575,24 @@ def _vibration_and_sensing(arms, z, inputs, n_pre, *, rate, vibration, sensed_mi
     n_arm, _, n_t = z.shape
     vib_out = [None] * n_arm
     if vibration is not None:
-        for i, (arm, v) in enumerate(zip(arms, vibration, strict=True)):
-            if v is not None and v.lines:
-                vib_out[i] = vibration_beam_state(arm, v, n_time=n_t, sample_rate_hz=rate, out=z[i])
+        todo = [i for i, v in enumerate(vibration) if v is not None and v.lines]
+        if len(vibration) != n_arm:
+            raise ValueError(f"vibration has {len(vibration)} entries; expected one per arm ({n_arm})")
+
+        def one(i):
+            vib_out[i] = vibration_beam_state(arms[i], vibration[i], n_time=n_t, sample_rate_hz=rate, out=z[i],
+                                              reference=not FAST_PATH)
+
+        if FAST_PATH and VIBRATION_THREADS > 1 and len(todo) > 1:
+            # arms are independent (own generator, own rows of z); numpy releases the GIL in the draws, filters,
+            # transcendentals and GEMMs
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(VIBRATION_THREADS) as pool:
+                list(pool.map(one, todo))
+        else:
+            for i in todo:
+                one(i)
     if not sensed_mirrors:
         return vib_out, None, None
     sensed = np.zeros((n_arm, n_t))
@@ -544,14 +644,19 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
     n_pre = disturbances.sizes.get("preroll", 0) if "structure_wind_force_preroll" in disturbances else 0
     inputs = structure_inputs(arms, disturbances, n_pre)
     labels = arms[0].state_labels
+    progress = Progress("integrated arms", steps=["structure", "vibration and accelerometers", "atmosphere", "loops"])
+    progress.begin("structure", f"{sum(a.plant is not None for a in arms)} arms with a plant, {n_pre} preroll + "
+                                f"{n_t} samples, {len(labels)} beam-state rows")
     z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre)
     has_struct = np.array([arm.plant is not None for arm in arms])
     z_struct_rms = np.where(has_struct[:, None], rms_about_mean(z), 0.0)
     if (vibration is not None or sensed_mirrors) and sample_rate_hz is None:
         raise ValueError("simulate_arms: sample_rate_hz is required with vibration lines or accelerometers")
+    progress.begin("vibration and accelerometers")
     vib, sensed, weights = _vibration_and_sensing(arms, z, inputs, n_pre, rate=sample_rate_hz, vibration=vibration,
                                                   sensed_mirrors=sensed_mirrors)
     centroid = disturbances["centroid_tilt"].values if "centroid_tilt" in disturbances else None
+    progress.begin("atmosphere")
     for i, arm in enumerate(arms):
         atmosphere_beam_state(arm, piston_m=piston[i], tilt_rad=tilt[i],
                               zernike_m=None if zern is None else zern[i], zernike_noll=noll, out=z[i],
@@ -561,7 +666,9 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
     z_open_rms = rms_about_mean(z)
     image_open = z[:, rows].copy()
     piston_open = z[:, iz1].copy()
+    progress.begin("loops", "tip/tilt and lateral pupil, closed on the open-loop beam states")
     loops = simulate_arm_loops(arms, z, np.random.default_rng(seed + 1))
+    progress.finish()
     ids = None if vibration is None else [None if v is None else v.telescope_id for v in vibration]
     return ArmsRun(beam_state=z, open_loop_rms=z_open_rms, structure_rms=z_struct_rms, image_open=image_open,
                    piston_open=piston_open, loops=loops, labels=labels, vibration=vib, vibration_ids=ids,

@@ -5,7 +5,7 @@ Design (why not batoid): the VLTI trains are short sequences of mirrors whose su
 needs no iteration; a few numpy operations per surface trace 10⁴–10⁶ rays at memory bandwidth. The tracer
 keeps, per surface, the incident and reflected directions and the surface normals, which the 3-D
 polarization ray tracing (Chipman matrices, :mod:`imod.optics.polarization`) needs; batoid 0.9 has no
-polarization ray tracing and pulls in GalSim (≈ 200 MB, dependencies.md §6).
+polarization ray tracing and pulls in GalSim (≈ 200 MB, docs/dependencies.md §4).
 
 Conventions
 -----------
@@ -184,6 +184,32 @@ def intersect(surface: Surface, p: np.ndarray, d: np.ndarray) -> tuple[np.ndarra
     return t, surface.origin_m[:, None] + r @ xl, r @ nl
 
 
+#: ray counts from which :func:`trace` runs in blocks of :data:`BLOCK_RAYS` rays: the ~60 elementwise passes per
+#: surface then work on cache-resident arrays instead of streaming all rays through memory each time (the same
+#: operations on each ray, so the same values); below it (the LOM's 1e4 rays, the pupil fields) one pass, as before
+BLOCK_MIN_RAYS = 32768
+BLOCK_RAYS = 8192
+
+
+def _trace_blocked(surfaces: list[Surface], p0: np.ndarray, d0: np.ndarray, *, file: str,
+                   check_aperture: bool) -> Trace:
+    """:func:`trace` block by block (each block through all surfaces), assembled into one :class:`Trace`."""
+    n, ns = len(p0), len(surfaces)
+    p0, d0 = np.asarray(p0, float), np.asarray(d0, float)
+    store = [[np.empty((3, n)) for _ in range(ns)] for _ in range(4)]      # points, k_in, k_out, normals
+    opl, vig = np.empty(n), np.empty(n, dtype=bool)
+    pos, dirs = np.empty((3, n)), np.empty((3, n))
+    for b0 in range(0, n, BLOCK_RAYS):
+        sl = slice(b0, min(b0 + BLOCK_RAYS, n))
+        part = _trace_pass(surfaces, p0[sl], d0[sl], file=file, check_aperture=check_aperture)
+        for arrays, got in zip(store, (part.points_m, part.k_in, part.k_out, part.normals), strict=True):
+            for i in range(ns):
+                arrays[i][:, sl] = got[i].T
+        opl[sl], vig[sl], pos[:, sl], dirs[:, sl] = part.opl_m, part.vignetted, part.position_m.T, part.direction.T
+    pts, kin, kout, nrms = ([a.T for a in arrays] for arrays in store)
+    return Trace(pts, kin, kout, nrms, opl, pos.T, dirs.T, vig)
+
+
 def trace(surfaces: list[Surface], p0: np.ndarray, d0: np.ndarray, *, file: str = "<train>",
           check_aperture: bool = False) -> Trace:
     """Trace rays sequentially through ``surfaces`` (reflection, or pass-through where ``transmit``).
@@ -209,6 +235,17 @@ def trace(surfaces: list[Surface], p0: np.ndarray, d0: np.ndarray, *, file: str 
     RayMissError
         Rays miss a surface (no intersection ahead of them), naming the file and the element.
     """
+    if len(p0) >= BLOCK_MIN_RAYS and len(p0) > BLOCK_RAYS:
+        try:
+            return _trace_blocked(surfaces, p0, d0, file=file, check_aperture=check_aperture)
+        except RayMissError:
+            pass                    # the message with the counts over all rays: from the one-pass trace below
+    return _trace_pass(surfaces, p0, d0, file=file, check_aperture=check_aperture)
+
+
+def _trace_pass(surfaces: list[Surface], p0: np.ndarray, d0: np.ndarray, *, file: str,
+                check_aperture: bool) -> Trace:
+    """:func:`trace` of all rays in one pass per surface."""
     n = len(p0)
     pts, kin, kout, nrms = [], [], [], []
     opl = np.zeros(n)

@@ -20,6 +20,9 @@ phase-screen residual beyond the carried modes (issue 13) adds to the phase as m
 
 from __future__ import annotations
 
+import os
+import threading
+
 import numpy as np
 from scipy import ndimage
 
@@ -27,7 +30,10 @@ __all__ = ["SHAKLAN_RODDIER_BETA_OPT", "coupling_amplitude", "coupling_amplitude
            "gaussian_mode", "interpolate_map", "mode_radius_in_pupil", "optimal_mode_field_radius",
            "shaklan_roddier_efficiency", "zernike_pupil_basis"]
 
-SHAKLAN_RODDIER_BETA_OPT = 1.1209  # argmax of 2[(1-exp(-b^2))/b]^2 (derived; physics.md section 5)
+#: worker threads of :func:`coupling_amplitude_series` over its time chunks (``IMOD_COUPLING_THREADS=1``: one
+#: core; the result is the same either way, each chunk is computed by the same operations)
+COUPLING_THREADS = int(os.environ.get("IMOD_COUPLING_THREADS", min(2, os.cpu_count() or 1)))
+SHAKLAN_RODDIER_BETA_OPT = 1.1209  # argmax of 2[(1-exp(-b^2))/b]^2 (derived; docs/physics.md §5)
 
 
 def mode_radius_in_pupil(wavelength_m: float | np.ndarray, focal_length_m: float, mode_field_radius_m: float
@@ -74,7 +80,7 @@ def shaklan_roddier_efficiency(beta: float | np.ndarray, obscuration_ratio: floa
     """Closed-form coupling of a uniform (annular) pupil into a Gaussian mode, ρ(α, β).
 
     ρ = 2 [(exp(−β²α²) − exp(−β²))/β]² / (1 − α²) with β = R/W, α the obscuration ratio
-    (Shaklan & Roddier 1988; Ruilier 1998; physics.md section 5).
+    (Shaklan & Roddier 1988; Ruilier 1998; docs/physics.md §5).
 
     Parameters
     ----------
@@ -208,8 +214,8 @@ def zernike_pupil_basis(noll_indices, x_m: np.ndarray, radius_m: float) -> np.nd
 
     ``Z_j(v/R, w/R)`` with the Zernike x axis along the first grid axis v and y along w (the axes of
     ``field[..., v, w]`` and of the tilt in :func:`coupling_map`), so a Z2 coefficient a [m rms] is the
-    exit-pupil tilt θ_v = 2a/R. Unit rms over the disc of radius ``radius_m`` (Noll 1976; physics.md
-    section 1.4); the polynomials are extrapolated outside it (edge cells of an anti-aliased pupil).
+    exit-pupil tilt θ_v = 2a/R. Unit rms over the disc of radius ``radius_m`` (Noll 1976; docs/physics.md
+    §1.4); the polynomials are extrapolated outside it (edge cells of an anti-aliased pupil).
 
     Parameters
     ----------
@@ -259,25 +265,51 @@ def _residual_inputs(residual_opd_m, n: int, n_t: int, *others):
     return maps, k, pos - k
 
 
-def _cexp(phase, phase_scale, real, real_scale, single: bool = False) -> np.ndarray:
+def _buf(work: dict | None, key: str, shape: tuple, dtype) -> np.ndarray:
+    """A work array from ``work`` (created there once per key, shape and dtype), or a new one without it."""
+    if work is None:
+        return np.empty(shape, dtype=dtype)
+    k = (key, shape, np.dtype(dtype).char)
+    a = work.get(k)
+    if a is None:
+        a = work[k] = np.empty(shape, dtype=dtype)
+    return a
+
+
+def _cexp(phase, phase_scale, real, real_scale, single: bool = False, work: dict | None = None,
+          tag: str = "x", inplace: bool = False) -> np.ndarray:
     """exp(i·phase_scale·phase + real_scale·real) for real arrays (either may be None), complex result.
 
     ``single``: evaluated in float32 (complex64 result) as cos/sin of the phase times a real exponential, which
-    numpy vectorises (SIMD) about ten times faster than the float64 transcendentals or the complex exp."""
+    numpy vectorises (SIMD) about ten times faster than the float64 transcendentals or the complex exp.
+    ``work``: reusable work arrays (the result is one of them, tagged ``tag``): memory already touched, not
+    allocated and returned to the system per time chunk (page faults, costly on a virtual machine).
+    ``inplace``: the scaled phase and real part overwrite ``phase`` and ``real`` (float32 inputs no longer needed:
+    a smaller cache footprint, the same products)."""
     if single:
         shape = phase.shape if phase is not None else real.shape
-        z = np.empty(shape, dtype=np.complex64)
+        z = _buf(work, tag, shape, np.complex64)
         if phase is None:
             z.real[...] = np.exp(np.multiply(real, np.float32(real_scale), dtype=np.float32))
             z.imag[...] = 0.0
             return z
-        a = np.multiply(phase, np.float32(phase_scale), dtype=np.float32)
-        np.cos(a, out=z.real)
-        np.sin(a, out=z.imag)
-        if real is not None:
-            m = np.exp(np.multiply(real, np.float32(real_scale), dtype=np.float32))
-            z.real[...] *= m
-            z.imag[...] *= m
+        own = inplace and phase.dtype == np.float32
+        a = np.multiply(phase, np.float32(phase_scale), dtype=np.float32,
+                        out=phase if own else _buf(work, "a", shape, np.float32))
+        if real is None:
+            np.cos(a, out=z.real)
+            np.sin(a, out=z.imag)
+            return z
+        # cos·m and sin·m written once each into the interleaved result (same float32 products as scaling the
+        # stored cos/sin, without the strided read-modify-write passes)
+        own = inplace and real.dtype == np.float32
+        m = np.multiply(real, np.float32(real_scale), dtype=np.float32,
+                        out=real if own else _buf(work, "m", shape, np.float32))
+        np.exp(m, out=m)
+        c = np.cos(a, out=_buf(work, "c", shape, np.float32))
+        np.multiply(c, m, out=z.real)
+        np.sin(a, out=c)
+        np.multiply(c, m, out=z.imag)
         return z
     if real is None:
         z = np.empty(phase.shape, dtype=complex)
@@ -307,6 +339,57 @@ def _residual_chunk(rm: np.ndarray, k: np.ndarray, f: np.ndarray) -> np.ndarray:
         w[k1 - lo, cols] += f
         return rm[lo:hi + 1].T @ w
     return rm[k].T * (1.0 - f)[None, :] + rm[k1].T * f[None, :]
+
+
+def _coupling_chunk(ctx: dict, t0: int, t1: int) -> None:
+    """Columns t0:t1 of :func:`coupling_amplitude_series` into ``ctx["out"]`` (one time chunk)."""
+    basis, coef, cube, tilt, shift = ctx["basis"], ctx["coef"], ctx["cube"], ctx["tilt"], ctx["shift"]
+    iv, iw, vw, rm, single, lam = ctx["iv"], ctx["iw"], ctx["vw"], ctx["rm"], ctx["single"], ctx["lam"]
+    sigma, uniform, kappa, weights, rows, out = (ctx["sigma"], ctx["uniform"], ctx["kappa"], ctx["weights"],
+                                                 ctx["rows"], ctx["out"])
+    basis_t, shift_f = ctx["basis_t"], ctx["shift_f"]
+    work = ctx["local"].__dict__.setdefault("work", {})        # this thread's work arrays
+    phi = None  # OPD + tilt path [m], (N, nt)
+    if basis is not None:
+        c = coef[:, t0:t1] if tilt is None else np.vstack([coef[:, t0:t1], tilt[:, t0:t1]])
+        phi = np.matmul(basis_t, c, out=_buf(work, "phi", (len(iv), t1 - t0), np.result_type(basis_t, c)))
+    elif cube is not None:
+        phi = cube[t0:t1, iv, iw].T
+        if tilt is not None:
+            phi = phi + vw @ tilt[:, t0:t1]
+    elif tilt is not None:
+        phi = vw @ tilt[:, t0:t1]
+    if rm is not None:
+        k, f = ctx["res_k"][t0:t1], ctx["res_f"][t0:t1]         # rm: (n_maps, N) -> interpolated (N, nt)
+        r = _residual_chunk(rm, k, f)
+        phi = r if phi is None else phi + r
+    ydot = s2 = None
+    if shift is not None:
+        sh = (shift_f if single else shift)[:, t0:t1]
+        ydot = np.matmul(vw, sh, out=_buf(work, "ydot", (len(iv), t1 - t0), np.result_type(vw, sh)))  # y·δ [m²]
+        s2 = shift[0, t0:t1] ** 2 + shift[1, t0:t1] ** 2
+    # per pixel and sample: exp(i 2πσ_k Φ − 2 κ σ_k² y·δ), κσ² = 1/W² (analytic Gaussian-mode shift)
+    if phi is None and shift is None:
+        for k in range(len(lam)):
+            out[k, rows, t0:t1] = np.sum(weights[k], axis=1)[:, None]
+        return
+    if uniform:  # recurrence over uniformly spaced wavenumbers: X_{k+1} = X_k R_k, R_{k+1} = R_k Q
+        ds = sigma[1] - sigma[0]
+        xk = _cexp(phi, 2.0 * np.pi * sigma[0], ydot, -2.0 * kappa * sigma[0] ** 2, single, work, "x")
+        rk = _cexp(phi, 2.0 * np.pi * ds, ydot, -2.0 * kappa * (sigma[1] ** 2 - sigma[0] ** 2), single, work, "r")
+        qk = None if shift is None else _cexp(None, 0.0, ydot, -4.0 * kappa * ds**2, single, work, "q")
+    for k in range(len(lam)):
+        if not uniform:     # one wavelength: phi and ydot are not needed afterwards (overwritten)
+            xk = _cexp(phi, 2.0 * np.pi * sigma[k], ydot, -2.0 * kappa * sigma[k] ** 2, single, work, "x",
+                       inplace=len(lam) == 1 and rm is None and basis is not None)
+        elif k > 0:
+            np.multiply(xk, rk, out=xk)
+            if qk is not None:
+                np.multiply(rk, qk, out=rk)
+        eta = weights[k] @ xk
+        if shift is not None:
+            eta *= np.exp(-kappa * sigma[k] ** 2 * s2)[None, :]
+        out[k, rows, t0:t1] = eta
 
 
 def _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, n: int):
@@ -352,7 +435,8 @@ def _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, n: int):
 def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_m, focal_length_m: float,
                               mode_field_radius_m: float, phase_opd_m=None, tilt_exit_rad: np.ndarray | None = None,
                               shift_m: np.ndarray | None = None, chunk_elements: int = 2**17,
-                              residual_opd_m=None, single_precision: bool = False) -> np.ndarray:
+                              residual_opd_m=None, single_precision: bool = False,
+                              threads: int | None = None) -> np.ndarray:
     """Exact coupling amplitude of an aberrated, tilted, laterally shifted pupil field, per time sample.
 
     η(t) = Σ_{v,w} E(y) exp(i 2π/λ [Δφ(y, t) + θ(t)·y]) Ψ(y + δ(t)) ΔvΔw, y = (v, w),
@@ -402,6 +486,9 @@ def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_
         about 10 times faster (SIMD cos/sin/exp); the coupling efficiency |η|² agrees with the float64 result
         to ~1e-6 relative (tested, ``tests/unit/test_control_injection_residual.py``). Default False (float64,
         the VINCI path); the result is complex128 either way.
+    threads : int, optional
+        Worker threads over the time chunks (None: :data:`COUPLING_THREADS`; 1: the serial loop). The chunks
+        are independent and computed by the same operations, so the result does not depend on it.
 
     Returns
     -------
@@ -465,46 +552,21 @@ def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_
     rm = None if res_maps is None else np.asarray(res_maps[:, iv, iw], dtype=np.float32 if single else float)
     kappa = (np.pi * mode_field_radius_m / focal_length_m) ** 2  # dimensionless: 1/W² = κ σ² [m⁻²]
     step = max(1, int(chunk_elements) // max(len(v), 1))
-    for t0 in range(0, n_t if len(rows) else 0, step):
-        t1 = min(t0 + step, n_t)
-        phi = None  # OPD + tilt path [m], (N, nt)
-        if basis is not None:
-            c = coef[:, t0:t1] if tilt is None else np.vstack([coef[:, t0:t1], tilt[:, t0:t1]])
-            phi = basis_t @ c
-        elif cube is not None:
-            phi = cube[t0:t1, iv, iw].T
-            if tilt is not None:
-                phi = phi + vw @ tilt[:, t0:t1]
-        elif tilt is not None:
-            phi = vw @ tilt[:, t0:t1]
-        if res_maps is not None:
-            k, f = res_k[t0:t1], res_f[t0:t1]         # rm: (n_maps, N) -> interpolated (N, nt)
-            r = _residual_chunk(rm, k, f)
-            phi = r if phi is None else phi + r
-        ydot = s2 = None
-        if shift is not None:
-            ydot = vw @ (shift_f if single else shift)[:, t0:t1]  # y·δ [m²]
-            s2 = shift[0, t0:t1] ** 2 + shift[1, t0:t1] ** 2
-        # per pixel and sample: exp(i 2πσ_k Φ − 2 κ σ_k² y·δ), κσ² = 1/W² (analytic Gaussian-mode shift)
-        if phi is None and shift is None:
-            for k in range(len(lam)):
-                out[k, rows, t0:t1] = np.sum(weights[k], axis=1)[:, None]
-            continue
-        if uniform:  # recurrence over uniformly spaced wavenumbers: X_{k+1} = X_k R_k, R_{k+1} = R_k Q
-            ds = sigma[1] - sigma[0]
-            xk = _cexp(phi, 2.0 * np.pi * sigma[0], ydot, -2.0 * kappa * sigma[0] ** 2, single)
-            rk = _cexp(phi, 2.0 * np.pi * ds, ydot, -2.0 * kappa * (sigma[1] ** 2 - sigma[0] ** 2), single)
-            qk = None if shift is None else _cexp(None, 0.0, ydot, -4.0 * kappa * ds**2, single)
-        for k in range(len(lam)):
-            if not uniform:
-                xk = _cexp(phi, 2.0 * np.pi * sigma[k], ydot, -2.0 * kappa * sigma[k] ** 2, single)
-            elif k > 0:
-                np.multiply(xk, rk, out=xk)
-                if qk is not None:
-                    np.multiply(rk, qk, out=rk)
-            eta = weights[k] @ xk
-            if shift is not None:
-                eta *= np.exp(-kappa * sigma[k] ** 2 * s2)[None, :]
-            out[k, rows, t0:t1] = eta
+    ctx = dict(basis=basis, coef=coef, cube=cube, tilt=tilt, shift=shift, iv=iv, iw=iw, vw=vw, rm=rm,
+               res_k=res_k, res_f=res_f, basis_t=basis_t if basis is not None else None,
+               shift_f=shift_f if single else None, single=single, lam=lam, sigma=sigma, uniform=uniform,
+               kappa=kappa, weights=weights, rows=rows, out=out, local=threading.local())
+    starts = list(range(0, n_t if len(rows) else 0, step))
+    workers = min(len(starts), COUPLING_THREADS if threads is None else max(1, int(threads)))
+    if workers > 1:
+        # the chunks are independent (each writes its own columns of out) and numpy releases the GIL in the
+        # GEMMs and the transcendentals: the same operations on each chunk, so the same result as one thread
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(lambda t0: _coupling_chunk(ctx, t0, min(t0 + step, n_t)), starts))
+    else:
+        for t0 in starts:
+            _coupling_chunk(ctx, t0, min(t0 + step, n_t))
     out = out.reshape(lam.shape + lead + (n_t,))
     return out[0] if scalar_lambda else out
