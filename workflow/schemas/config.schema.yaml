@@ -570,7 +570,7 @@ properties:
       turbulence at the telescope, quasi-steady drag per load case (areas and C_d under telescopes.<T>.structure)
     properties:
       air_density_kg_m3: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.91,
-                          description: "air density at Paranal, 2635 m, 743 hPa, 283 K [kg/m3] (physics.md 2.2)"}
+                          description: "air density at Paranal, 2635 m, 743 hPa, 283 K [kg/m3] (docs/physics.md §2.2)"}
       mean_speed_m_s: {type: number, exclusiveMinimum: 0, maximum: 60, default: 10.0,
                        description: "mean wind speed at the telescope inside the enclosure [m/s]"}
       turbulence_intensity: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.15,
