@@ -28,13 +28,8 @@ from imod.drs.calibration import uniform_disk_vis2_broadband  # noqa: E402
 from imod.drs.night import CalibratorPoint, fit_uniform_disk, interpolate_transfer_function  # noqa: E402
 from imod.drs.wavelet import cwt  # noqa: E402
 from imod.io.atomic import atomic_path  # noqa: E402
-from imod.report.html import data_uri  # noqa: E402
+from imod.report.html import file_data_uri as _embedded  # noqa: E402
 
-
-def _embedded(png_path: str | os.PathLike) -> str:
-    """The PNG written beside the page, as a data URI (the page stands alone, also inside Snakemake's report)."""
-    with open(png_path, "rb") as fh:
-        return data_uri(fh.read())
 
 def _save(fig, path: str | os.PathLike) -> None:
     with atomic_path(path) as tmp:

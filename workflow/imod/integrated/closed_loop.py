@@ -31,6 +31,7 @@ from imod.integrated.params import ArmTelescope, LateralPupil, TipTilt, TipTiltS
 from imod.integrated.ports import Model
 from imod.io.netcdf import var
 from imod.progress import Progress
+from imod.structure.vibration import line_phase_rad
 
 __all__ = ["LATERAL_MIRROR", "SINGLE_ARM_NOTE", "TIPTILT_MIRROR", "TIPTILT_OUTPUT", "ArmVibration", "ArmsRun",
            "beam_state_labels", "build_arm_models", "centroid_noise_rad", "integrated_dataset", "sensed_structure_opl",
@@ -467,13 +468,7 @@ def line_displacements(lines: list, mirrors: list[str], *, sample_rate_hz: float
         w0 /= np.sqrt(max(1.0 - rho ** 2, 1e-300))                  # complex / real, as the reference divides
         w[0, 0], w[1, 0] = w0[0].real, w0[0].imag
         env = lfilter([np.sqrt(1.0 - rho ** 2)], [1.0, -rho], w, axis=-1)
-        freq = np.full(n, line.frequency_hz)
-        if line.drift_hz > 0:
-            r = np.exp(-dt / drift_time_s)
-            e = rng.standard_normal(n + 1) * line.drift_hz
-            e[1:] *= np.sqrt(1.0 - r ** 2)
-            freq = freq + lfilter([1.0], [1.0, -r], e)[1:]
-        phase = 2 * np.pi * rng.uniform() + 2 * np.pi * np.cumsum(freq) * dt
+        phase = line_phase_rad(line, n, dt, drift_time_s, rng)
         row = out[mirrors.index(line.mirror)]
         np.cos(phase, out=c)
         c *= env[0]

@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from imod.io.atomic import atomic_path  # noqa: E402
 
-__all__ = ["PAGE_DPI", "PAGE_WIDTH_PX", "data_uri", "page_png_data_uri", "png_bytes", "png_data_uri",
-           "svg_data_uri", "write_atomic"]
+__all__ = ["PAGE_DPI", "PAGE_WIDTH_PX", "data_uri", "file_data_uri", "page_png_data_uri", "png_bytes",
+           "png_data_uri", "svg_data_uri", "write_atomic"]
 
 #: resolution of every report figure [dots per inch]
 DPI = 110
@@ -101,6 +101,23 @@ def data_uri(png: bytes) -> str:
         The data URI.
     """
     return "data:image/png;base64," + base64.b64encode(png).decode()
+
+
+def file_data_uri(png_path: str | os.PathLike) -> str:
+    """``data:image/png;base64,...`` URI of a PNG file (a page that embeds the figures it also writes beside it).
+
+    Parameters
+    ----------
+    png_path : str or path-like
+        The PNG file.
+
+    Returns
+    -------
+    str
+        The data URI.
+    """
+    with open(png_path, "rb") as fh:
+        return data_uri(fh.read())
 
 
 def png_data_uri(fig) -> str:

@@ -44,8 +44,9 @@ import numpy as np
 
 from imod.config.params import ConfigParams, check
 
-__all__ = ["MNII_GEOMETRIC_FACTOR", "Vibration", "VibrationLine", "line_psd", "line_series", "read_vibration_lines",
-           "record_length_s", "rms_relative_scatter", "telescope_id_for_station", "vibration_displacements"]
+__all__ = ["MNII_GEOMETRIC_FACTOR", "Vibration", "VibrationLine", "line_phase_rad", "line_psd", "line_series",
+           "read_vibration_lines", "record_length_s", "rms_relative_scatter", "telescope_id_for_station",
+           "vibration_displacements"]
 
 #: OPL per mirror-normal displacement of the MANHATTAN II software (S1 in the table header: mn2_dashboard_functions,
 #: "checked with Salman on Aug 13 2022"); M1/M2 normal incidence, M3/M4 45 deg folds
@@ -249,14 +250,41 @@ def line_series(line: VibrationLine, *, sample_rate_hz: float, n_samples: int, r
     w = (rng.standard_normal(n_samples) + 1j * rng.standard_normal(n_samples)) * (sigma / np.sqrt(2.0))
     w[0] /= np.sqrt(max(1.0 - rho ** 2, 1e-300))                         # stationary start: A_0 ~ CN(0, sigma^2)
     env = lfilter([np.sqrt(1.0 - rho ** 2)], [1.0, -rho], w)
+    phase = line_phase_rad(line, n_samples, dt, drift_time_s, rng)
+    return np.sqrt(2.0) * np.real(env * np.exp(1j * phase))
+
+
+def line_phase_rad(line: VibrationLine, n_samples: int, dt_s: float, drift_time_s: float,
+                   rng: np.random.Generator) -> np.ndarray:
+    """Phase of a vibration line: uniform start, frequency wandering as an AR(1) of rms ``drift_hz``.
+
+    Parameters
+    ----------
+    line : VibrationLine
+        Its ``frequency_hz`` and ``drift_hz`` [Hz] are used.
+    n_samples : int
+        Samples.
+    dt_s : float
+        Sample interval [s].
+    drift_time_s : float
+        Correlation time of the frequency wander [s].
+    rng : numpy.random.Generator
+        Draws, with drift, n + 1 standard normals, then one uniform (the start phase).
+
+    Returns
+    -------
+    ndarray, shape (n_samples,)
+        Phase [rad], 2 pi (phi0 + cumulative sum of f dt).
+    """
+    from scipy.signal import lfilter
+
     freq = np.full(n_samples, line.frequency_hz)
     if line.drift_hz > 0:
-        r = np.exp(-dt / drift_time_s)
+        r = np.exp(-dt_s / drift_time_s)
         e = rng.standard_normal(n_samples + 1) * line.drift_hz
         e[1:] *= np.sqrt(1.0 - r ** 2)
         freq = freq + lfilter([1.0], [1.0, -r], e)[1:]
-    phase = 2 * np.pi * rng.uniform() + 2 * np.pi * np.cumsum(freq) * dt
-    return np.sqrt(2.0) * np.real(env * np.exp(1j * phase))
+    return 2 * np.pi * rng.uniform() + 2 * np.pi * np.cumsum(freq) * dt_s
 
 
 def vibration_displacements(lines: list[VibrationLine], mirrors: list[str], *, sample_rate_hz: float,
