@@ -3,8 +3,8 @@
 # `python -m imod.structure.example data/structure/example`: a UFF with 40 mass-normalised normal modes, its mass
 # matrix, node groups and I/O tables). Run over config/config.yaml (snakemake deep-merges --configfile over it;
 # the cases below replace the default cases):
-#   snakemake --cores 2 --configfile config/fem_example.yaml results/telescopes/EX/structure/plant_reduced.nc \
-#       results/cases/ex_pair/closed_loop.nc
+#   snakemake --cores 2 results/telescopes/EX/structure/plant_reduced.nc results/cases/ex_pair/closed_loop.nc \
+#       --configfile config/fem_example.yaml        (targets first: --configfile takes every word after it)
 # Least effort for the non-structure parts of the integrated model: EX is of kind AT (1.8 m pupil, fast
 # tip/tilt, AT optics prescription data/optics/AT.yaml, whose M1-M2 layout the example's geometry follows); only
 # its `structure` section differs from telescopes.AT.
