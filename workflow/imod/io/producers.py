@@ -30,6 +30,7 @@ PRODUCERS: dict[str, tuple[str, ...]] = {
     "pupil_field": ("results/telescopes/{telescope}/optics/pupil_field.nc",),
     "lom": ("results/telescopes/{telescope}/optics/lom.nc",),
     "pupil_field_figure": ("results/telescopes/{telescope}/optics/pupil_field.png",),
+    "lom_figure": ("results/telescopes/{telescope}/optics/lom_sensitivity.png",),
     "report": ("results/report/index.html", "results/report/summary.json"),
     "integrated_report": ("results/cases/{case}/integrated_report.html",),
     "validation": ("results/report/validation.html", "results/report/validation.json"),
