@@ -3,20 +3,24 @@ issue 6, 116 with the fidelity issue's model) for 10 s at 4 kHz through the inte
 
 Prints, in one run on this machine:
 
-1. the project's integrated closed loop (:func:`imod.pipeline.integrated.integrated_closed_loop_stage`: structure,
-   frames, LOM, vibration lines, tip/tilt loops, lateral pupil, the FSU's full-wavefront single-mode coupling per
-   sensor sample, fringe tracking) in the default multi-rate configuration (tip/tilt and FSU at 1 kHz): wall time
-   and real-time factor, best and **median** of ``--repeat`` runs (target >= 50x as a median);
-2. the same model through the reference path (issue 17: ``imod.integrated.closed_loop.FAST_PATH = False``,
-   ``imod.vinci.fiber.COUPLING_THREADS = 1``: the vibration lines of ``imod.structure.vibration`` and the serial
-   coupling): its wall times, and the largest difference of every output variable of ``closed_loop.nc`` from it,
+1. the project's integrated closed loop (:func:`imod.pipeline.integrated.integrated_closed_loop_stage` with
+   ``threads=2``, the machine's 2 cores: structure, frames, LOM, vibration lines, tip/tilt loops, lateral pupil, the
+   FSU's full-wavefront single-mode coupling per sensor sample on the configured quadrature, fringe tracking) in the
+   default multi-rate configuration (tip/tilt and FSU at 1 kHz): wall time and real-time factor, best and
+   **median** of ``--repeat`` runs (target >= 50x as a median), and the same on one thread;
+2. the same model through the reference path (issue 17: ``imod.integrated.closed_loop.FAST_PATH = False`` and
+   ``threads=1``: the per-sample vibration lines of ``imod.structure.vibration``, serial coupling and structure
+   outputs): its wall times, and the largest difference of every output variable of ``closed_loop.nc`` from it,
    relative to that variable's largest magnitude (target <= 1e-9);
-3. the work floor of the model at this machine's rates measured in the same run: the GEMM-type FLOPs (dense reduced
-   plant + folded LOM per arm and step incl. the structure preroll, loops, vibration lines into the beam state, the
-   coupling's OPD map per FSU sample) at the measured DGEMM peak and SGEMM rate of the coupling's own shapes, plus
-   the transcendentals (cos, sin, exp per pupil pixel and FSU sample; cos, sin per vibration-line sample) and the
-   Gaussian draws of the vibration lines at their measured numpy rates; the median wall time over the floor on 2
-   cores (target <= 3x);
+3. the work floor of the model as configured, at this machine's rates measured in the same run just before each
+   timed run (:func:`measured_rates`: DGEMM 1500^3 on one core, SGEMM of the coupling's own shape, numpy's float32
+   cos/sin, float64 cos/sin and normal draws): the GEMM-type FLOPs (dense reduced plant + folded LOM per arm
+   and step, issue 6's count without the preroll; loops; the vibration lines' block GEMMs and S x into the beam
+   state; the coupling's OPD map per FSU sample and node) at the DGEMM / SGEMM rates, plus the transcendentals
+   (cos, sin per coupling node and FSU sample; cos, sin per vibration line and 16-sample block) and the normal
+   draws of the vibration lines' envelope nodes at their measured rates (:func:`work_counts`). Elementwise passes
+   and memory traffic are not counted. The ratio is the median over the runs of wall time / (floor / 2), each run
+   against its own floor (target <= 3); a tighter floor with the structure counted in modal form is printed too;
 4. the single-rate model against python-control ``interconnect`` + ``forced_response`` of the identical discrete
    closed loop: wall times, ratio (target >= 20x) and the maximum relative difference of the outputs.
 
@@ -103,14 +107,18 @@ def disturbances(cfg: dict, n_arms: int, n_t: int, fs: float, seed: int = 1) -> 
         coords={"time": np.arange(n_t) / fs, "noll": noll, "load_case": list(lc)})
 
 
-def run_ours(cfg, dist, plants, loms, transforms, *, noise=True):
+#: worker threads of the timed runs (``integrated_closed_loop_stage(threads=...)``): the machine's 2 cores
+THREADS = 2
+
+
+def run_ours(cfg, dist, plants, loms, transforms, *, noise=True, threads=THREADS):
     arms = cfg["array"]["arms"]
     tels = [cfg["telescopes"][a["telescope"]] for a in arms]
     t0 = time.perf_counter()
     ds = integrated_closed_loop_stage(
         dist, plants=plants, loms=loms, control=cfg["control"], source=cfg["source"], atmosphere=cfg["atmosphere"],
         telescopes=tels, telescope_names=[a["telescope"] for a in arms], stations=[a["station"] for a in arms],
-        transforms=transforms, fringe_sensor_noise=noise)
+        transforms=transforms, fringe_sensor_noise=noise, threads=threads)
     return ds, time.perf_counter() - t0
 
 
@@ -214,41 +222,20 @@ def _time(f):
 
 
 class reference_path:
-    """Context: the unoptimised path of issue 17 (serial coupling, reference vibration lines)."""
+    """Context: the unoptimised path of issue 17 (reference vibration lines; run it with ``threads=1``: serial
+    coupling and structure outputs)."""
 
     def __enter__(self):
         import imod.integrated.closed_loop as cl
-        import imod.vinci.fiber as fiber
 
-        self.saved = (cl.FAST_PATH, fiber.COUPLING_THREADS)
-        cl.FAST_PATH, fiber.COUPLING_THREADS = False, 1
+        self.saved = cl.FAST_PATH
+        cl.FAST_PATH = False
         return self
 
     def __exit__(self, *exc):
         import imod.integrated.closed_loop as cl
-        import imod.vinci.fiber as fiber
 
-        cl.FAST_PATH, fiber.COUPLING_THREADS = self.saved
-
-
-class one_thread:
-    """Context: the fast path with its worker threads off (coupling, vibration lines, structure outputs)."""
-
-    def __enter__(self):
-        import imod.integrated.closed_loop as cl
-        import imod.structure.simulate as sim
-        import imod.vinci.fiber as fiber
-
-        self.saved = (cl.VIBRATION_THREADS, fiber.COUPLING_THREADS, sim.OUTPUT_THREADS)
-        cl.VIBRATION_THREADS = fiber.COUPLING_THREADS = sim.OUTPUT_THREADS = 1
-        return self
-
-    def __exit__(self, *exc):
-        import imod.integrated.closed_loop as cl
-        import imod.structure.simulate as sim
-        import imod.vinci.fiber as fiber
-
-        cl.VIBRATION_THREADS, fiber.COUPLING_THREADS, sim.OUTPUT_THREADS = self.saved
+        cl.FAST_PATH = self.saved
 
 
 def max_differences(ds: xr.Dataset, ref: xr.Dataset) -> tuple[float, str, float]:
@@ -268,9 +255,17 @@ def max_differences(ds: xr.Dataset, ref: xr.Dataset) -> tuple[float, str, float]
 
 def work_counts(cfg: dict, plants: dict, loms: dict, transforms: dict, n_arms: int, n_t: int, n_pre: int) -> dict:
     """The model's necessary work in one run, by kind: GEMM-type FLOPs (float64 and the coupling's float32),
-    transcendentals (float32 coupling, float64 vibration lines) and Gaussian draws."""
-    from imod.control.injection import fsu_pupil_field
+    transcendentals (float32 coupling, float64 vibration lines) and Gaussian draws.
+
+    The counts follow the model as configured: the FSU coupling on its quadrature's nodes
+    (``control.fringe_sensor.coupling_quadrature``: the 12 x 36 polar nodes, or the grid's pupil pixels), per FSU
+    sample the OPD map (a GEMM over the Z2.. modes), cos and sin per node and the overlap (with the shift series);
+    the vibration lines with their envelope nodes (:func:`imod.structure.vibration.envelope_step`: 2 normal draws
+    per node, one cos and sin per line and block of ``ENVELOPE_MAX_STEP`` samples, the block GEMM of
+    :func:`imod.integrated.closed_loop.line_displacements`; lines with frequency wander per sample)."""
+    from imod.control.injection import POLAR_NODES, fsu_pupil_field
     from imod.pipeline.integrated import arm_vibrations
+    from imod.structure.vibration import ENVELOPE_MAX_STEP, envelope_step
 
     tel = cfg["telescopes"]["UT"]
     p = plants["UT"]
@@ -288,23 +283,41 @@ def work_counts(cfg: dict, plants: dict, loms: dict, transforms: dict, n_arms: i
     arms = cfg["array"]["arms"]
     vib = arm_vibrations([cfg["telescopes"][a["telescope"]] for a in arms], [a["station"] for a in arms],
                          has_lom=[True] * n_arms)
-    lines = sum(len(v.lines) for v in vib if v is not None)
-    drift = sum(sum(ln.drift_hz > 0 for ln in v.lines) for v in vib if v is not None)
+    fs_sim = cfg["control"]["simulation_rate_hz"]
+    all_lines = [ln for v in vib if v is not None for ln in v.lines]
     mirrors = sum(len(v.mirrors) for v in vib if v is not None)
     f64 += 2 * q * mirrors * n_t                                 # S[:, tz] x(t) into the beam state
     f64_modal += 2 * q * mirrors * n_t
+    n_blocks = -(-n_t // ENVELOPE_MAX_STEP)
+    t64 = normals = 0
+    for ln in all_lines:
+        d = envelope_step(ln.width_hz, fs_sim)
+        normals += 2 * (-(-(n_t - 1) // d) + 1)
+        if ln.drift_hz > 0:
+            t64 += 2 * n_t
+            normals += n_t + 1
+        else:
+            t64 += 2 * n_blocks
+            k = ENVELOPE_MAX_STEP // d + 1                       # the block GEMM: 2 K real columns x B samples
+            f64 += 4 * k * n_t
+            f64_modal += 4 * k * n_t
     fs = cfg["control"]["fringe_sensor"]
-    n_s = -(-n_t // int(round(cfg["control"]["simulation_rate_hz"] / fs["sample_rate_hz"])))
-    grid = FringeSensorConfig.from_config(fs).coupling_grid_points
-    field, _ = fsu_pupil_field(1.0, tel["central_obscuration_ratio"], grid)
-    n_pix = int(np.count_nonzero(field))
+    n_s = -(-n_t // int(round(fs_sim / fs["sample_rate_hz"])))
+    sensor = FringeSensorConfig.from_config(fs)
+    if sensor.coupling_quadrature == "polar":
+        n_pix = POLAR_NODES[0] * POLAR_NODES[1]
+    else:
+        field, _ = fsu_pupil_field(1.0, tel["central_obscuration_ratio"], sensor.coupling_grid_points)
+        n_pix = int(np.count_nonzero(field))
     k_modes = sum(1 for s in labels if s.startswith("Z") and s[1:].isdigit() and int(s[1:]) >= 2)  # Z2.. rows
-    f32 = n_arms * n_s * (2 * n_pix * k_modes + 2 * n_pix * 2 + 8 * n_pix)   # OPD map, y.shift map, overlap
+    # per FSU sample and node: the phase map (GEMM over the modes), cos and sin, and the overlap as two GEMMs with
+    # the 6 weight rows of the shift's series (imod.vinci.fiber._coupling_chunk_phase; the benchmark's shifts are
+    # within SHIFT_SERIES_MAX, so no exp per node)
+    f32 = n_arms * n_s * (2 * n_pix * k_modes + 2 * 2 * 6 * n_pix)
     return {"f64": f64, "f64_modal": f64_modal, "f32": f32, "n_pix": n_pix, "k_modes": k_modes, "n_s": n_s,
-            "lines": lines,
-            "t32": 3 * n_pix * n_s * n_arms,                    # cos, sin, exp per pixel and FSU sample
-            "t64": 2 * lines * n_t,                              # cos, sin per line sample
-            "normals": (2 * lines + drift) * n_t, "n": n, "m": m, "q": q}
+            "lines": len(all_lines), "quadrature": sensor.coupling_quadrature,
+            "t32": 2 * n_pix * n_s * n_arms,                    # cos, sin per node and FSU sample
+            "t64": t64, "normals": normals, "n": n, "m": m, "q": q}
 
 
 def measured_rates(w: dict, reps: int = 5) -> dict:
@@ -323,8 +336,8 @@ def measured_rates(w: dict, reps: int = 5) -> dict:
     out["sgemm_shape"] = 2 * b.size * chunk * per / min(
         _time(lambda: [np.matmul(b, c, out=o) for _ in range(per)]) for _ in range(reps))
     x = (rng.standard_normal(o.shape) * 0.5).astype(np.float32)          # phases of order 1 rad (the model's)
-    t32 = min(_time(lambda: (np.cos(x, out=o), np.sin(x, out=o), np.exp(x, out=o))) for _ in range(reps))
-    out["t32"] = 3 * x.size / t32
+    t32 = min(_time(lambda: (np.cos(x, out=o), np.sin(x, out=o))) for _ in range(reps))
+    out["t32"] = 2 * x.size / t32
     ph = np.cumsum(np.full(40000, 2 * np.pi * 50 / 4000.0))
     o64 = np.empty_like(ph)
     out["t64"] = 2 * ph.size / min(_time(lambda: (np.cos(ph, out=o64), np.sin(ph, out=o64))) for _ in range(reps))
@@ -339,18 +352,19 @@ def floor_seconds(w: dict, r: dict, modal: bool = False) -> float:
             + w["t64"] / r["t64"] + w["normals"] / r["normals"])
 
 
-def profile_stages(cfg, dist, plants, loms, transforms, label: str) -> None:
-    """Where the time goes: cumulative seconds of the model's stages (cProfile, so ~10% slower than the timing)."""
+def profile_stages(cfg, dist, plants, loms, transforms, label: str, threads: int = THREADS) -> None:
+    """Where the time goes: cumulative seconds of the model's stages (cProfile of the calling thread: wall time of
+    each stage, worker threads included; ~10% slower than the timing)."""
     import cProfile
     import pstats
 
     pr = cProfile.Profile()
     pr.enable()
-    run_ours(cfg, dist, plants, loms, transforms)
+    run_ours(cfg, dist, plants, loms, transforms, threads=threads)
     pr.disable()
     st = pstats.Stats(pr).stats
     stages = [("FSU coupling (fsu_coupling_from_beam_state)", "fsu_coupling_from_beam_state"),
-              ("  of which the overlap (coupling_amplitude_series)", "coupling_amplitude_series"),
+              ("  of which the overlap (fiber._coupling_nodes)", "_coupling_nodes"),
               ("  of which the period means (period_mean)", "period_mean"),
               ("vibration lines (_vibration_and_sensing)", "_vibration_and_sensing"),
               ("vibration tables (arm_vibrations: CSV)", "arm_vibrations"),
@@ -386,17 +400,18 @@ def main():
     n_pre = dist.sizes["preroll"]
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
     print(f"{args.arms} UT arms, {args.seconds} s at {fs:.0f} Hz ({n_t} steps, preroll {n_pre}), reduced plant N = "
-          f"{plant.sizes['state']} states, BLAS "
-          f"threads {threads}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+          f"{plant.sizes['state']} states, BLAS threads {threads}, model threads {THREADS}, {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.2f} at start")
     w = work_counts(cfg, plants, loms, transforms, args.arms, n_t, n_pre)
 
     # reference path: its outputs (its wall times are taken below, interleaved with the fast runs)
     with reference_path():
-        ref = run_ours(cfg, dist, plants, loms, transforms)[0]
+        ref = run_ours(cfg, dist, plants, loms, transforms, threads=1)[0]
     if args.profile:
         with reference_path():
-            profile_stages(cfg, dist, plants, loms, transforms, "reference path")
-        profile_stages(cfg, dist, plants, loms, transforms, "fast path")
+            profile_stages(cfg, dist, plants, loms, transforms, "reference path (threads=1)", threads=1)
+        profile_stages(cfg, dist, plants, loms, transforms, "fast path, threads=1", threads=1)
+        profile_stages(cfg, dist, plants, loms, transforms, f"fast path, threads={THREADS}")
 
     # Each timed run is paired with a measurement of the machine's rates just before it (the machine's speed
     # drifts, other users), so every run has its own floor; best and median of the ratios are printed. A run's
@@ -416,7 +431,7 @@ def main():
         ratios.append(t / (floor_seconds(w, rates[-1]) / 2))
         if k < args.reference_repeat:
             with reference_path():
-                t_ref.append(run_ours(cfg, dist, plants, loms, transforms)[1])
+                t_ref.append(run_ours(cfg, dist, plants, loms, transforms, threads=1)[1])
             pair.append(t / t_ref[-1])
     t_multi, t_med = min(times), float(np.median(times))
     rel, name, dabs = max_differences(ds, ref)
@@ -427,24 +442,24 @@ def main():
     print(f"reference path: median {np.median(t_ref):.3f} s of {len(t_ref)} (real-time factor "
           f"{args.seconds / np.median(t_ref):.1f}); fast / reference, median of the {len(pair)} interleaved pairs = "
           f"{np.median(pair):.2f} (all: {' '.join(f'{x:.2f}' for x in pair)})")
-    with one_thread():
-        t_one = [run_ours(cfg, dist, plants, loms, transforms)[1] for _ in range(args.reference_repeat)]
-    print(f"fast path on one thread (coupling, vibration-line and structure-output threads 1): median "
-          f"{np.median(t_one):.3f} s of {len(t_one)}; one thread / reference = "
-          f"{np.median(t_one) / np.median(t_ref):.2f} (the reference keeps the structure's 2 output threads)")
+    t_one = [run_ours(cfg, dist, plants, loms, transforms, threads=1)[1] for _ in range(args.reference_repeat)]
+    print(f"fast path on one thread (threads=1): median {np.median(t_one):.3f} s of {len(t_one)}; one thread / "
+          f"reference (also threads=1) = {np.median(t_one) / np.median(t_ref):.2f}; 2 threads / 1 thread = "
+          f"{t_med / np.median(t_one):.2f}")
     print(f"  outputs vs reference: largest difference {rel:.2e} of the variable's largest magnitude ({name}); "
           f"largest absolute {dabs:.2e} in the variable's units (target <= 1e-9 relative)")
     r = {k: float(np.median([x[k] for x in rates])) for k in rates[0]}
     f1 = floor_seconds(w, r)
     print(f"work: {w['f64']:.3e} flop float64 (structure {w['n']} states x {w['m']} inputs {w['q']} "
-          f"beam states, loops, {w['lines']} vibration lines), {w['f32']:.3e} flop float32 (coupling: {w['n_pix']} "
-          f"pixels x {w['k_modes']} modes x {w['n_s']} FSU samples x {args.arms} arms), {w['t32']:.3e} float32 "
-          f"cos/sin/exp, {w['t64']:.3e} float64 cos/sin, {w['normals']:.3e} normal draws")
+          f"beam states, loops, {w['lines']} vibration lines), {w['f32']:.3e} flop float32 (coupling, "
+          f"{w['quadrature']} quadrature: {w['n_pix']} nodes x {w['k_modes']} modes x {w['n_s']} FSU samples x "
+          f"{args.arms} arms), {w['t32']:.3e} float32 cos/sin, {w['t64']:.3e} float64 cos/sin, "
+          f"{w['normals']:.3e} normal draws")
     print(f"rates (one core, median of the per-run measurements): DGEMM {r['dgemm'] / 1e9:.1f} GFLOP/s (1500^3), "
-          f"SGEMM of the coupling shape {r['sgemm_shape'] / 1e9:.1f} GFLOP/s, float32 cos/sin/exp "
+          f"SGEMM of the coupling shape {r['sgemm_shape'] / 1e9:.1f} GFLOP/s, float32 cos/sin "
           f"{r['t32'] / 1e9:.2f} G/s, float64 cos/sin {r['t64'] / 1e9:.3f} G/s, normals {r['normals'] / 1e9:.3f} G/s")
     parts = {"float64 GEMM": w["f64"] / r["dgemm"], "coupling SGEMM": w["f32"] / r["sgemm_shape"],
-             "coupling cos/sin/exp": w["t32"] / r["t32"], "line cos/sin": w["t64"] / r["t64"],
+             "coupling cos/sin": w["t32"] / r["t32"], "line cos/sin": w["t64"] / r["t64"],
              "line draws": w["normals"] / r["normals"]}
     print("floor parts (one core): " + ", ".join(f"{k} {v:.3f} s" for k, v in parts.items()))
     print(f"floor: {f1:.3f} s on one core, {f1 / 2:.3f} s on 2 cores (real-time factor at the floor "
@@ -457,6 +472,16 @@ def main():
           f"{t_med / (fm / 2):.2f}")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
+    del ds
+    single_rate_and_peer(args, cfg, dist, plants, loms, transforms, floor_1core=f1)
+
+
+def single_rate_and_peer(args, cfg: dict, dist: xr.Dataset, plants: dict, loms: dict, transforms: dict, *,
+                         floor_1core: float) -> None:
+    """Part 4 of the module docstring: the single-rate model, and python-control on the same closed loop."""
+    fs = cfg["control"]["simulation_rate_hz"]
+    n_t = dist.sizes["time"]
+    f1 = floor_1core
     single = copy.deepcopy(cfg)
     c = single["control"]
     # same loop bandwidths at 4x the rate: integrator gains per sample / 4 (tip/tilt and the OPD PI's integral)
@@ -472,7 +497,6 @@ def main():
     c["fringe_sensor"]["single_mode_coupling"] = False
     # the python-control model starts from rest: compare without the structure preroll
     dist1 = dist.drop_vars(["structure_wind_force_preroll", "structure_ground_acceleration_preroll"])
-    del ds
     ours, t_ours = None, np.inf
     for _ in range(args.repeat):
         del ours

@@ -1,8 +1,8 @@
 """Issue 17: the optimised integrated-model path (and the blocked ray trace) equals the reference path.
 
 The reference path is kept in the library (``imod.integrated.closed_loop.FAST_PATH = False``: the vibration lines
-of :func:`imod.structure.vibration.vibration_displacements`, serial; ``imod.vinci.fiber.COUPLING_THREADS = 1``: the
-serial overlap loop). On the small synthetic arm of ``conftest.py`` (two arms, 0.2 s at 4 kHz) with vibration
+of :func:`imod.structure.vibration.vibration_displacements`, serial; ``threads=1``: the serial overlap loop and
+structure outputs). On the small synthetic arm of ``conftest.py`` (two arms, 0.2 s at 4 kHz) with vibration
 lines, higher-order Zernikes and the FSU's single-mode coupling, every output of the closed-loop stage agrees to
 1e-9 of its largest magnitude; the pieces agree to rounding or bit for bit.
 """
@@ -21,29 +21,29 @@ ROOT = Path(__file__).resolve().parents[2]
 def reference_path():
     """Switch the library to its reference path inside the test (restored afterwards)."""
     import imod.integrated.closed_loop as cl
-    import imod.vinci.fiber as fiber
 
-    saved = (cl.FAST_PATH, fiber.COUPLING_THREADS)
+    saved = cl.FAST_PATH
 
     def set_reference(on: bool):
-        cl.FAST_PATH, fiber.COUPLING_THREADS = (False, 1) if on else (True, 2)
+        cl.FAST_PATH = not on
 
     yield set_reference
-    cl.FAST_PATH, fiber.COUPLING_THREADS = saved
+    cl.FAST_PATH = saved
 
 
-def _stage(sim, dist, tel):
+def _stage(sim, dist, tel, *, threads: int, feedforward: bool = False):
     from imod.pipeline.integrated import integrated_closed_loop_stage
 
     control = sim.control()
+    if feedforward:
+        control["vibration_feedforward"] = {"enabled": True}
     return integrated_closed_loop_stage(
         dist, plants={"UT": sim.plant()}, loms={"UT": sim.lom()}, control=control, source=sim.SOURCE,
         atmosphere=sim.ATM, telescopes=[tel] * 2, telescope_names=["UT"] * 2, stations=["U1", "U2"],
-        transforms={"UT": np.eye(48)}, root=str(ROOT))
+        transforms={"UT": np.eye(48)}, root=str(ROOT), threads=threads)
 
 
-def test_integrated_stage_fast_path_equals_reference(integrated_sim, reference_path):
-    sim = integrated_sim
+def _case(sim):
     n = 800                                                   # 0.2 s at 4 kHz
     dist = sim.dist(n=n)
     noll = np.arange(4, 12)
@@ -53,10 +53,16 @@ def test_integrated_stage_fast_path_equals_reference(integrated_sim, reference_p
     tel = dict(sim.TEL, exit_pupil_diameter_m=0.018,
                vibration={"enabled": True, "table": "data/vibration/UT_vibration_lines.csv",
                           "telescope_id": "station", "seed": 31})
+    return dist, tel
+
+
+def test_integrated_stage_fast_path_equals_reference(integrated_sim, reference_path):
+    sim = integrated_sim
+    dist, tel = _case(sim)
     reference_path(True)
-    ref = _stage(sim, dist, tel)
+    ref = _stage(sim, dist, tel, threads=1)
     reference_path(False)
-    fast = _stage(sim, dist, tel)
+    fast = _stage(sim, dist, tel, threads=2)
     assert "vibration_piston" in ref and "fsu_coupling" in ref
     assert np.abs(ref["vibration_piston"].values).max() > 0
     checked = 0
@@ -70,17 +76,43 @@ def test_integrated_stage_fast_path_equals_reference(integrated_sim, reference_p
     assert checked > 20
 
 
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_integrated_stage_is_bitwise_the_same_on_one_and_two_threads(integrated_sim, feedforward):
+    """``threads`` sets every worker pool of the call (structure outputs, vibration lines, FSU coupling, the
+    accelerometers' structure simulation); each pool splits independent work computed by the same operations."""
+    sim = integrated_sim
+    dist, tel = _case(sim)
+    one = _stage(sim, dist, tel, threads=1, feedforward=feedforward)
+    two = _stage(sim, dist, tel, threads=2, feedforward=feedforward)
+    assert ("vibration_feedforward_opd" in one) == feedforward
+    assert set(one.data_vars) == set(two.data_vars) and len(one.data_vars) > 20
+    for k in one.data_vars:
+        assert np.array_equal(one[k].values, two[k].values), k
+    for k, v in one.attrs.items():
+        assert np.array_equal(np.asarray(v), np.asarray(two.attrs[k])), k
+
+
 def test_line_displacements_equal_the_reference_lines():
     from imod.integrated.closed_loop import line_displacements
-    from imod.structure.vibration import VibrationLine, vibration_displacements
+    from imod.structure.vibration import VibrationLine, envelope_step, vibration_displacements
 
+    # envelope node steps 16 (0.2 .. 1 Hz), 4 (10 Hz), 1 (30, 100 Hz); with and without wander; a record
+    # that is not a whole number of blocks
     lines = [VibrationLine("UT1", "M1", 47.0, 0.5, 30e-9, 15e-9, 0.0, "test"),
              VibrationLine("UT1", "M3", 31.0, 0.2, 20e-9, 10e-9, 0.3, "test"),
-             VibrationLine("UT1", "M1", 83.0, 1.0, 10e-9, 5e-9, 1.0, "test")]
-    kw = dict(sample_rate_hz=4000.0, n_samples=6000, seed=11, drift_time_s=5.0)
-    ref = vibration_displacements(lines, ["M1", "M3"], **kw)
-    fast = line_displacements(lines, ["M1", "M3"], **kw)
-    assert np.abs(fast - ref).max() <= 1e-13 * np.abs(ref).max()
+             VibrationLine("UT1", "M1", 83.0, 1.0, 10e-9, 5e-9, 1.0, "test"),
+             VibrationLine("UT1", "M1", 120.0, 10.0, 10e-9, 5e-9, 0.0, "test"),
+             VibrationLine("UT1", "M3", 219.0, 30.0, 10e-9, 5e-9, 0.0, "test"),
+             VibrationLine("UT1", "M3", 400.0, 100.0, 10e-9, 5e-9, 0.0, "test"),
+             VibrationLine("UT1", "M1", 97.0, 1.0, 10e-9, 5e-9, 0.0, "test")]
+    assert [envelope_step(ln.width_hz, 4000.0) for ln in lines] == [16, 16, 16, 4, 1, 1, 16]
+    for n in (6000, 6007, 1):
+        kw = dict(sample_rate_hz=4000.0, n_samples=n, seed=11, drift_time_s=5.0)
+        ref = vibration_displacements(lines, ["M1", "M3"], **kw)
+        fast = line_displacements(lines, ["M1", "M3"], **kw)
+        assert fast.shape == ref.shape == (2, n)
+        # the carrier phase is split as block start + offset: rounding of phases ~ 2 pi f0 t (4e3 rad: 1e-13)
+        assert np.abs(fast - ref).max() <= 1e-12 * np.abs(ref).max()
 
 
 @pytest.mark.parametrize("kw", [dict(single_precision=True), dict(single_precision=False),

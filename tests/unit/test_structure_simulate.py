@@ -255,3 +255,21 @@ def test_discard_and_state_layout_with_general_blocks_and_fast_modes(monkeypatch
         for layout in ("time", "state"):
             y = sim.simulate(u, discard=k, layout=layout)
             assert max(_rel(y[b], ref[b][:, k:]) for b in range(2)) < 1e-12
+
+
+def test_threads_argument_is_bitwise_the_module_default(monkeypatch):
+    """``simulate(threads=k)`` overrides :data:`OUTPUT_THREADS` for that call only (the module default is 1) and
+    gives the same outputs bit for bit on 1, 2 and 3 threads (the same GEMM per panel)."""
+    import os
+
+    rng = np.random.default_rng(9)
+    Ad, Bd, C, D = _dense_with_fast_pole(rng)
+    u = rng.normal(size=(2, Bd.shape[1], 4001))
+    monkeypatch.setattr(simmod, "PANEL_ROWS", 64)
+    monkeypatch.setattr(simmod, "PANEL_MIN_CHUNKS", 1)
+    sim = ModalSimulator(Ad, Bd, C, D)
+    one = sim.simulate(u, discard=300, layout="state", threads=1)
+    for k in (2, 3):
+        assert np.array_equal(sim.simulate(u, discard=300, layout="state", threads=k), one)
+    assert np.array_equal(sim.simulate(u, discard=300, layout="state"), one)
+    assert simmod.OUTPUT_THREADS == int(os.environ.get("IMOD_OUTPUT_THREADS", 1))

@@ -158,3 +158,38 @@ def test_paranal_site_psd_between_nlnm_and_nhnm_and_rolled_off(repo_root):
     np.testing.assert_allclose(p[1:] / p[0], [2.0 ** -4, 10.0 ** -4, 100.0 ** -4], rtol=1e-9)   # f^-4, not flat
     nh = loads.seismic_psd(np.array([10.0, 100.0]), {"model": "NHNM"}, root=repo_root)
     assert nh[1] / nh[0] == pytest.approx(1e-4)
+
+
+@pytest.mark.parametrize(("width_hz", "step"), [(0.98, 16), (2.44, 16), (10.0, 4), (30.0, 1)])
+def test_envelope_nodes_keep_the_variance_and_the_lorentzian_core(width_hz, step):
+    """Issue 17: the envelope drawn every D samples and interpolated (module docstring, "Envelope nodes") keeps the
+    line's variance (mean over seeds within the seed scatter) and its PSD within fs / 2D of f0; beyond it, where the
+    Lorentzian has <= 0.8 % of the power, the model has less (< 0.1 %)."""
+    fs, f0, n = 4000.0, 200.0, 1 << 17
+    assert vib.envelope_step(width_hz, fs) == step
+    assert np.pi * width_hz * step / fs <= vib.ENVELOPE_TOLERANCE
+    ln = _line(f0=f0, width=width_hz, opl=1.0)
+    xs = [vib.line_series(ln, sample_rate_hz=fs, n_samples=n, rng=np.random.default_rng(s), amplitude="opl")
+          for s in range(8)]
+    var = np.mean([np.var(x) for x in xs])
+    scatter = 2 * vib.rms_relative_scatter(width_hz, n / fs) / np.sqrt(len(xs))        # of the variance
+    assert abs(var - 1.0) < 4 * scatter + 1e-3
+    f, p = welch(np.stack(xs), fs=fs, nperseg=1 << 14)
+    p = p.mean(axis=0)
+    df = f[1] - f[0]
+    model = vib.line_psd(f, frequency_hz=f0, width_hz=width_hz, rms=1.0)
+    core = np.abs(f - f0) <= fs / (2 * step)
+    far = ~core & (f > 1.0)
+    assert np.sum(p[core]) / np.sum(model[core]) == pytest.approx(1.0, abs=4 * scatter + 0.01)
+    assert np.sum(model[far]) * df <= 2 * width_hz * step / (np.pi * fs) + 1e-4
+    assert np.sum(p[far]) * df < 1e-3 + (np.sum(model[far]) * df if step == 1 else 0.0)
+
+
+def test_line_without_wander_has_the_closed_form_carrier():
+    """Without wander the phase is 2 pi (u + f0 dt (k + 1)) (the reference's cumulative sum without its rounding
+    build-up); with wander the cumulative sum of the wandering frequency."""
+    ln = _line(f0=47.7, width=0.98)
+    rng = np.random.default_rng(5)
+    ph = vib.line_phase_rad(ln, 1000, 1e-3, 10.0, rng)
+    u = np.random.default_rng(5).uniform()
+    np.testing.assert_allclose(ph, 2 * np.pi * u + 2 * np.pi * 47.7e-3 * np.arange(1, 1001), rtol=0, atol=1e-12)

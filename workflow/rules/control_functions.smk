@@ -34,3 +34,8 @@ def get_control_params(wildcards):
         }
     return out
 
+
+
+def get_closed_loop_threads(wildcards):
+    """Threads of the closed_loop rule (2 for the integrated model with its worker pools, 1 for the piston model)."""
+    return 2 if is_integrated(case_cfg(wildcards)) else 1

@@ -448,8 +448,14 @@ properties:
                                  description: "feed the FSU with each arm's H-band single-mode fibre coupling per
                                    sample (false: full-aperture flux, coupling 1)"}
           coupling_grid_points: {type: integer, minimum: 16, maximum: 256, default: 48,
-                                 description: "pupil pixels across for the FSU coupling overlap integral
-                                   (48: < 1 % from 96 for Z2-Z37, tests/unit/test_control_injection.py)"}
+                                 description: "pupil pixels across for the FSU coupling overlap integral with
+                                   coupling_quadrature grid (48: < 1 % from 96 for Z2-Z37,
+                                   tests/unit/test_control_injection.py)"}
+          coupling_quadrature: {type: string, enum: [polar, grid], default: polar,
+                                description: "rule of the FSU coupling overlap integral of integrated cases: polar
+                                  (12 x 36 Gauss-Legendre x midpoint nodes on the annulus, within 1.5e-3 of the
+                                  converged coupling, 4x fewer nodes than the grid) or grid (coupling_grid_points
+                                  pixels, within 6e-3; docs/physics.md section 5, issue 17)"}
       controller:
         type: object
         additionalProperties: false
@@ -644,7 +650,16 @@ properties:
                                 counted before expanding; raise it explicitly for a larger campaign [cases].
                                 Planning (snakemake -n) costs ~11 ms and ~0.14 MB per case, 98 % of it in
                                 Snakemake's DAG of 6 jobs per case: 2000 cases 26 s and 0.53 GB, 10^4 2 min and
-                                1.5 GB (measured)"}
+                                1.5 GB (measured); with campaign.chain (one job per condition) ~2000
+                                single-replicate cases planned in 18 s instead of 22 s (measured, issue 17)"}
+      chain:
+        type: boolean
+        default: true
+        description: >
+          true: one job per condition runs the per-case stages (array_geometry, disturbances, closed_loop, vinci,
+          vinci_fits, drs) of its replicates in sequence in one process (rule case_chain, wildcard condition; the same
+          stage scripts, the same artefacts, logs and benchmark files); false: one job per stage and case (a DRS-only
+          change then reruns only the DRS). Measured on 2 cores, magnitude_seeing (120 cases): see README, "Campaigns"
       max_name_length: {type: integer, minimum: 24, maximum: 200, default: 80,
                         description: "longer case names are cut and suffixed with a hash of the assignment"}
       report:

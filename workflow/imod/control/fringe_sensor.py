@@ -367,7 +367,10 @@ class FringeSensorConfig(ConfigParams):
         Feed the sensor with each arm's H-band single-mode fibre coupling per sample (``False``: full-aperture
         flux, coupling 1).
     coupling_grid_points : int
-        Pixels across the pupil of the coupling overlap integral, >= 16.
+        Pixels across the pupil of the coupling overlap integral (``coupling_quadrature`` grid), >= 16.
+    coupling_quadrature : str
+        Rule of the integrated cases' coupling overlap integral, ``polar`` or ``grid``
+        (:func:`imod.control.injection.beam_state_coupling`).
 
     Raises
     ------
@@ -388,6 +391,7 @@ class FringeSensorConfig(ConfigParams):
     relock_time_s: float
     single_mode_coupling: bool
     coupling_grid_points: int
+    coupling_quadrature: str
 
     def __post_init__(self) -> None:
         self.check_finite()
@@ -407,6 +411,8 @@ class FringeSensorConfig(ConfigParams):
         g = self.coupling_grid_points
         check(isinstance(g, int) and not isinstance(g, bool) and g >= 16, s, "coupling_grid_points", g,
               "an integer >= 16")
+        check(self.coupling_quadrature in ("polar", "grid"), s, "coupling_quadrature", self.coupling_quadrature,
+              "'polar' or 'grid'")
 
     def arm_photons_per_sample(self, magnitude_h: float, *, diameter_m: float, obscuration_ratio: float) -> float:
         """Photo-electrons per sensor sample of one beam at unit fibre coupling: aperture flux x throughput.

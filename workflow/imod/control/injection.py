@@ -20,6 +20,7 @@ unaberrated unobscured pupil couples 0.8145); coupling is evaluated at the senso
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -32,9 +33,13 @@ from imod.vinci.fiber import (
     zernike_pupil_basis,
 )
 
-__all__ = ["beam_state_coupling", "fsu_pupil_field", "period_mean", "tilt_coupling"]
+__all__ = ["POLAR_NODES", "beam_state_coupling", "fsu_pupil_field", "period_mean", "tilt_coupling"]
 
 _FOCAL_M = 1.0  # nominal injection focal length [m]: only W = lambda f / (pi omega0) matters, set by the optimum
+#: (radial, azimuthal) nodes of the ``polar`` quadrature of :func:`beam_state_coupling` (Gauss-Legendre x midpoint):
+#: chosen on the integrated benchmark's closed-loop beams (~1.1 rad rms at H over Z2-Z37), max |d rho| 1.5e-3 from
+#: the converged integral (40 x 160 nodes), mean relative 8e-4; the 48-pixel grid: 6.2e-3, 8.6e-3 (docs/physics.md §5)
+POLAR_NODES = (12, 36)
 
 
 def fsu_pupil_field(pupil_diameter_m: float, obscuration_ratio: float, grid_points: int
@@ -156,7 +161,8 @@ def tilt_coupling(tilt_rad: np.ndarray, *, diameter_m: float, obscuration_ratio:
 def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil_diameter_m: float,
                         obscuration_ratio: float, wavelength_m: float, shift_m: np.ndarray | None = None,
                         grid_points: int = 48, screen_residual=None, times_s: np.ndarray | None = None,
-                        single_precision: bool = True) -> np.ndarray:
+                        single_precision: bool = True, quadrature: str = "grid",
+                        threads: int | None = None) -> np.ndarray:
     """Fibre coupling efficiency of an aberrated, laterally shifted beam, per sample (integrated cases).
 
     The exact overlap integral :func:`imod.vinci.fiber.coupling_amplitude_series` of the annular pupil with the
@@ -184,7 +190,7 @@ def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil
     shift_m : array_like, shape (2, n_t), optional
         Lateral pupil shift (dv, dw) [m] in the same pupil plane.
     grid_points : int
-        Pixels across the pupil.
+        Pixels across the pupil (``quadrature="grid"``).
     screen_residual : ScreenResidual, optional
         The arm's phase-screen residual beyond Z1..Z<max_noll> (:class:`imod.atmosphere.phasescreen.
         ScreenResidual`, e.g. :func:`imod.pipeline.disturbances.screen_residuals`); None: Zernikes only.
@@ -193,6 +199,14 @@ def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil
     single_precision : bool
         Exponentials and pixel sum in float32 (:func:`imod.vinci.fiber.coupling_amplitude_series`; ~10x faster,
         |eta|^2 within ~1e-6 relative of float64, ``tests/unit/test_control_injection_residual.py``).
+    quadrature : {"grid", "polar"}
+        The overlap integral's rule: ``grid``, the ``grid_points``-pixel square grid (:func:`fsu_pupil_field`);
+        ``polar``, the :data:`POLAR_NODES` product Gauss rule on the annulus
+        (:func:`imod.vinci.fiber.polar_pupil_nodes`: 432 nodes, within 1.5e-3 of the converged coupling on the
+        integrated benchmark's closed-loop beams where the 48-pixel grid is within 6e-3; docs/physics.md §5).
+    threads : int, optional
+        Worker threads of the overlap (:func:`imod.vinci.fiber.coupling_amplitude_series`; the result does not
+        depend on it).
 
     Returns
     -------
@@ -203,6 +217,12 @@ def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil
     noll = [int(j) for j in noll]
     if coef.ndim != 2 or coef.shape[0] != len(noll):
         raise ValueError(f"zernike_opd_m has shape {coef.shape}; expected ({len(noll)}, n_t) matching noll")
+    if quadrature == "polar":
+        return _polar_coupling(coef, noll, pupil_diameter_m=pupil_diameter_m, obscuration_ratio=obscuration_ratio,
+                               wavelength_m=wavelength_m, shift_m=shift_m, screen_residual=screen_residual,
+                               times_s=times_s, single_precision=single_precision, threads=threads)
+    if quadrature != "grid":
+        raise ValueError(f"quadrature = {quadrature!r}: expected 'grid' or 'polar'")
     field, x = fsu_pupil_field(pupil_diameter_m, obscuration_ratio, grid_points)
     basis = zernike_pupil_basis(noll, x, 0.5 * pupil_diameter_m)
     residual = None
@@ -218,5 +238,44 @@ def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil
                                     mode_field_radius_m=_mode_radius(wavelength_m, pupil_diameter_m),
                                     phase_opd_m=(basis, coef),
                                     shift_m=None if shift_m is None else np.asarray(shift_m, dtype=float),
-                                    residual_opd_m=residual, single_precision=single_precision)
+                                    residual_opd_m=residual, single_precision=single_precision, threads=threads)
+    return np.abs(eta) ** 2
+
+
+@functools.lru_cache(maxsize=16)
+def _polar_nodes_basis(radius_m: float, obscuration_ratio: float, nodes: tuple, noll: tuple) -> tuple:
+    """Polar nodes (v, w, area) [m, m, m^2] and the Noll Zernikes at them (n_modes, N), read-only, cached (the
+    arms of a case share them)."""
+    from imod.optics.zernike import zernike_basis
+    from imod.vinci.fiber import polar_pupil_nodes
+
+    v, w, area = polar_pupil_nodes(radius_m, obscuration_ratio, *nodes)
+    basis = np.ascontiguousarray(np.moveaxis(zernike_basis(max(noll), v / radius_m, w / radius_m)
+                                             [..., np.asarray(noll) - 1], -1, 0))
+    for a in (v, w, area, basis):
+        a.flags.writeable = False
+    return v, w, area, basis
+
+
+def _polar_coupling(coef: np.ndarray, noll: list[int], *, pupil_diameter_m: float, obscuration_ratio: float,
+                    wavelength_m: float, shift_m, screen_residual, times_s, single_precision: bool,
+                    threads: int | None) -> np.ndarray:
+    """:func:`beam_state_coupling` with ``quadrature="polar"``: the same overlap on the :data:`POLAR_NODES` nodes
+    (unit-power uniform field 1/sqrt(annulus area), Zernikes and the screen residual sampled at the nodes)."""
+    from imod.vinci.fiber import coupling_amplitude_nodes
+
+    radius = 0.5 * pupil_diameter_m
+    v, w, area, basis = _polar_nodes_basis(float(radius), float(obscuration_ratio), tuple(POLAR_NODES), tuple(noll))
+    residual = None
+    if screen_residual is not None:
+        if times_s is None or np.shape(times_s) != (coef.shape[1],):
+            raise ValueError(f"times_s must have shape ({coef.shape[1]},) with screen_residual, "
+                             f"got {None if times_s is None else np.shape(times_s)}")
+        residual = screen_residual.sample(np.asarray(times_s, dtype=float), v / radius, w / radius)
+    field = np.full(len(v), 1.0 / np.sqrt(area.sum()), dtype=complex)
+    eta = coupling_amplitude_nodes(field, v, w, area, wavelength_m=wavelength_m, focal_length_m=_FOCAL_M,
+                                   mode_field_radius_m=_mode_radius(wavelength_m, pupil_diameter_m),
+                                   phase_opd_m=(basis, coef),
+                                   shift_m=None if shift_m is None else np.asarray(shift_m, dtype=float),
+                                   residual_opd_m=residual, single_precision=single_precision, threads=threads)
     return np.abs(eta) ** 2

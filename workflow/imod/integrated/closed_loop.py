@@ -50,8 +50,9 @@ TIPTILT_OUTPUT = "coude_focus"
 #: the optimised simulation path (issue 17): vibration lines by :func:`line_displacements`, threaded over arms;
 #: False: the reference path (:func:`imod.structure.vibration.vibration_displacements`, serial), equal to ~1e-15
 FAST_PATH = True
-#: worker threads over the arms' vibration lines (``IMOD_VIBRATION_THREADS=1``: one core)
-VIBRATION_THREADS = int(os.environ.get("IMOD_VIBRATION_THREADS", min(2, os.cpu_count() or 1)))
+#: default worker threads over the arms' vibration lines when :func:`simulate_arms` is not given ``threads``: 1, or
+#: ``IMOD_VIBRATION_THREADS``
+VIBRATION_THREADS = int(os.environ.get("IMOD_VIBRATION_THREADS", 1))
 #: closed_loop.nc attr ``fringe_tracking_note`` of a single-arm case
 SINGLE_ARM_NOTE = ("single arm: no baseline, so no fringe tracking (fringe sensor, OPD controller, delay-line "
                    "correction) and no VINCI/FITS/DRS; delay_line_opd = 0, path_opd = piston_opd")
@@ -369,7 +370,7 @@ def _tz_columns(arm: ArmModel, mirrors: Sequence[str]) -> list[int]:
 
 
 def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sample_rate_hz: float,
-                         out: np.ndarray, reference: bool = False) -> dict:
+                         out: np.ndarray, reference: bool = False, displacement: np.ndarray | None = None) -> dict:
     """Add one arm's vibration beam state S[:, <mirror>_tz] x(t) into ``out`` (n_state, n_time) in place.
 
     Parameters
@@ -385,7 +386,10 @@ def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sampl
         Beam state, added to.
     reference : bool
         The unoptimised path (:func:`imod.structure.vibration.vibration_displacements`, the beam state formed
-        and its rms taken): the reference of the fast path (equal to ~1e-15 relative).
+        and its rms taken): the reference of the fast path (equal to ~1e-12 relative).
+    displacement : ndarray, shape (n_mirror, n_time), optional
+        The lines' mirror displacements [m] when already synthesised (:func:`line_displacements` with this arm's
+        lines and seed); None: synthesised here.
 
     Returns
     -------
@@ -395,14 +399,13 @@ def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sampl
         the table's lines per mirror, ``piston`` (n_t,) [m] the vibration Z1, ``mirrors`` (the rows of the others).
     """
     from imod.integrated.model import add_product
-    from imod.structure.vibration import vibration_displacements
 
     if arm.lom is None:
         raise ValueError(f"telescope {arm.telescope!r}: vibration lines need a LOM")
     cols = _tz_columns(arm, vib.mirrors)
-    make = vibration_displacements if reference else line_displacements
-    x = make(vib.lines, list(vib.mirrors), sample_rate_hz=sample_rate_hz, n_samples=n_time, seed=vib.seed,
-             drift_time_s=vib.drift_time_s)
+    x = displacement
+    if x is None:
+        x = arm_line_displacements(vib, n_time=n_time, sample_rate_hz=sample_rate_hz, reference=reference)
     iz1 = arm.state_labels.index("Z1")
     w = arm.lom[iz1, cols]
     table = np.array([np.sqrt(sum(ln.opl_rms_m ** 2 for ln in vib.lines if ln.mirror == m)) for m in vib.mirrors])
@@ -423,14 +426,46 @@ def vibration_beam_state(arm: ArmModel, vib: ArmVibration, *, n_time: int, sampl
             "table_opl_rms": table, "piston": piston, "mirrors": list(vib.mirrors)}
 
 
+def arm_line_displacements(vib: ArmVibration, *, n_time: int, sample_rate_hz: float,
+                           reference: bool = False) -> np.ndarray:
+    """Mirror displacements of one arm's lines: :func:`line_displacements`, or with ``reference``
+    :func:`imod.structure.vibration.vibration_displacements` (equal to ~1e-12 relative).
+
+    Parameters
+    ----------
+    vib : ArmVibration
+        The arm's lines, mirrors, seed and wander correlation time.
+    n_time : int
+        Samples.
+    sample_rate_hz : float
+        [Hz]
+    reference : bool
+        The per-sample reference synthesis.
+
+    Returns
+    -------
+    ndarray, shape (len(vib.mirrors), n_time)
+        Mirror-normal displacement [m].
+    """
+    from imod.structure.vibration import vibration_displacements
+
+    make = vibration_displacements if reference else line_displacements
+    return make(vib.lines, list(vib.mirrors), sample_rate_hz=sample_rate_hz, n_samples=n_time, seed=vib.seed,
+                drift_time_s=vib.drift_time_s)
+
+
 def line_displacements(lines: list, mirrors: list[str], *, sample_rate_hz: float, n_samples: int, seed: int,
                        drift_time_s: float = 10.0) -> np.ndarray:
-    """:func:`imod.structure.vibration.vibration_displacements` (the reference) with fewer passes per line.
+    """:func:`imod.structure.vibration.vibration_displacements` (the reference) as small GEMMs.
 
-    The same generator draws in the same order and the same envelope and frequency-wander filters (the envelope's
-    real and imaginary parts filtered as two real rows); the line is ``sqrt(2) (Re(env) cos(phase) - Im(env)
-    sin(phase))`` (the real part of ``env exp(i phase)`` without the complex exponential and product). Equal to
-    the reference to rounding (~1e-15 relative, ``tests/unit/test_integrated_fast_path.py``).
+    The same generator draws in the same order (each line's envelope nodes, then its phase draws,
+    :func:`imod.structure.vibration.line_envelope_nodes`, :func:`imod.structure.vibration.line_phase_rad`). A line
+    without frequency wander is, over each block of B = ``ENVELOPE_MAX_STEP`` samples (a multiple of every line's
+    node step D), sqrt(2) Re(sum_q c_q h_q(j) exp(i 2 pi f0 dt j)), j = 0..B-1: the block's B / D + 1 envelope
+    nodes c_q times the carrier at the block start, h_q the linear-interpolation hat of node q. So each mirror's
+    series is one real GEMM (n_blocks x 2 K)·(2 K x B) over its K node columns, with one cos and sin per line and
+    block instead of per sample. Lines with wander are summed per sample. Equal to the reference to rounding
+    (~1e-14 relative, ``tests/unit/test_integrated_fast_path.py``).
 
     Parameters
     ----------
@@ -450,37 +485,47 @@ def line_displacements(lines: list, mirrors: list[str], *, sample_rate_hz: float
     ndarray, shape (len(mirrors), n_samples)
         Mirror-normal displacement [m].
     """
-    from scipy.signal import lfilter
+    from imod.structure.vibration import ENVELOPE_MAX_STEP, envelope_step, line_envelope_nodes
 
     rng = np.random.default_rng(seed)
     n = int(n_samples)
-    out = np.zeros((len(mirrors), n))
     dt = 1.0 / sample_rate_hz
-    c = np.empty(n)
+    B = ENVELOPE_MAX_STEP
+    nb = -(-n // B)                                              # blocks (the last one padded)
+    out = np.zeros((len(mirrors), nb * B))
+    j = np.arange(B)
+    cols: dict[int, list] = {}                                   # mirror row -> [(C (nb, K) complex, G (K, B))]
     for line in lines:
-        sigma = line.displacement_rms_m
-        rho = np.exp(-np.pi * line.width_hz * dt)
-        # the envelope's real and imaginary parts as two real rows: the same draws (real part first) and the same
-        # products and filter recursion as the complex series of the reference (its coefficients are real)
-        w = rng.standard_normal((2, n))
-        w *= sigma / np.sqrt(2.0)
-        w0 = np.array([complex(w[0, 0], w[1, 0])])
-        w0 /= np.sqrt(max(1.0 - rho ** 2, 1e-300))                  # complex / real, as the reference divides
-        w[0, 0], w[1, 0] = w0[0].real, w0[0].imag
-        env = lfilter([np.sqrt(1.0 - rho ** 2)], [1.0, -rho], w, axis=-1)
-        phase = line_phase_rad(line, n, dt, drift_time_s, rng)
-        row = out[mirrors.index(line.mirror)]
-        np.cos(phase, out=c)
-        c *= env[0]
-        np.sin(phase, out=phase)
-        phase *= env[1]
-        c -= phase
-        c *= np.sqrt(2.0)
-        row += c
-    return out
+        d = envelope_step(line.width_hz, sample_rate_hz)
+        nodes = line_envelope_nodes(line, n, dt, d, rng, line.displacement_rms_m)
+        phase = line_phase_rad(line, n, dt, drift_time_s, rng) if line.drift_hz > 0 else None
+        row = mirrors.index(line.mirror)
+        if phase is not None:                                    # wander: per sample, as the reference
+            k = np.arange(n)
+            f = (k % d) / d
+            env = (1.0 - f) * nodes[k // d] + f * nodes[np.minimum(k // d + 1, len(nodes) - 1)]
+            out[row, :n] += np.sqrt(2.0) * (env.real * np.cos(phase) - env.imag * np.sin(phase))
+            continue
+        u = rng.uniform()                                        # the start phase (line_phase_rad's draw)
+        per = B // d
+        full = np.zeros(nb * per + 1, complex)
+        full[:len(nodes)] = nodes
+        win = np.lib.stride_tricks.sliding_window_view(full, per + 1)[::per]          # (nb, per + 1) node window
+        start = 2 * np.pi * u + 2 * np.pi * (line.frequency_hz * dt) * (np.arange(nb) * B + 1.0)
+        c = win * (np.sqrt(2.0) * (np.cos(start) + 1j * np.sin(start)))[:, None]
+        hat = np.maximum(0.0, 1.0 - np.abs(j[None, :] - d * np.arange(per + 1)[:, None]) / d)   # (per + 1, B)
+        w = 2 * np.pi * (line.frequency_hz * dt) * j
+        cols.setdefault(row, []).append((c, hat * (np.cos(w) + 1j * np.sin(w))[None, :]))
+    for row, parts in cols.items():
+        c = np.hstack([p[0] for p in parts])
+        g = np.vstack([p[1] for p in parts])
+        # Re(C G) = [Re C, Im C] [Re G; -Im G]
+        out[row] += (np.hstack([c.real, c.imag]) @ np.vstack([g.real, -g.imag])).ravel()
+    return out[:, :n]
 
 
-def sensed_structure_opl(arm: ArmModel, inputs: np.ndarray, mirrors: Sequence[str], *, preroll: int) -> np.ndarray:
+def sensed_structure_opl(arm: ArmModel, inputs: np.ndarray, mirrors: Sequence[str], *, preroll: int,
+                         threads: int | None = None) -> np.ndarray:
     """OPD of the structure's normal motion of the instrumented mirrors, sum_k S[Z1, <k>_tz] tz_k(t) (the part of the
     structure response an accelerometer feed-forward sees), shape (n_t,).
 
@@ -494,6 +539,8 @@ def sensed_structure_opl(arm: ArmModel, inputs: np.ndarray, mirrors: Sequence[st
         Instrumented mirrors.
     preroll : int
         Leading samples whose outputs are discarded.
+    threads : int, optional
+        Threads of the simulator (:meth:`imod.structure.simulate.ModalSimulator.simulate`).
 
     Returns
     -------
@@ -509,7 +556,7 @@ def sensed_structure_opl(arm: ArmModel, inputs: np.ndarray, mirrors: Sequence[st
     row = (w @ arm.to_lom)[None, :]
     sim = ModalSimulator(plant["Ad"], plant["Bd"], row @ np.asarray(plant["C"])[rows],
                          row @ np.asarray(plant["D"])[rows])
-    return sim.simulate(np.asarray(inputs, float)[None], discard=preroll, layout="state")[0, 0]
+    return sim.simulate(np.asarray(inputs, float)[None], discard=preroll, layout="state", threads=threads)[0, 0]
 
 
 @dataclass
@@ -565,8 +612,9 @@ def _image_rows(labels: list[str]) -> list[int]:
     return [labels.index(f"dX_{TIPTILT_OUTPUT}"), labels.index(f"dY_{TIPTILT_OUTPUT}")]
 
 
-def _vibration_and_sensing(arms, z, inputs, n_pre, *, rate, vibration, sensed_mirrors):
-    """Vibration lines into z (in place) and the accelerometers' sensed OPD per arm (simulate_arms)."""
+def _vibration_and_sensing(arms, z, inputs, n_pre, *, rate, vibration, sensed_mirrors, threads, early=None):
+    """Vibration lines into z (in place) and the accelerometers' sensed OPD per arm (simulate_arms); ``early``:
+    per arm the future of its line displacements started before the structure (:func:`_start_lines`)."""
     n_arm, _, n_t = z.shape
     vib_out = [None] * n_arm
     if vibration is not None:
@@ -575,15 +623,17 @@ def _vibration_and_sensing(arms, z, inputs, n_pre, *, rate, vibration, sensed_mi
             raise ValueError(f"vibration has {len(vibration)} entries; expected one per arm ({n_arm})")
 
         def one(i):
+            x = early[i].result() if early is not None and i in early else None
             vib_out[i] = vibration_beam_state(arms[i], vibration[i], n_time=n_t, sample_rate_hz=rate, out=z[i],
-                                              reference=not FAST_PATH)
+                                              reference=not FAST_PATH, displacement=x)
 
-        if FAST_PATH and VIBRATION_THREADS > 1 and len(todo) > 1:
+        workers = VIBRATION_THREADS if threads is None else max(1, int(threads))
+        if FAST_PATH and workers > 1 and len(todo) > 1:
             # arms are independent (own generator, own rows of z); numpy releases the GIL in the draws, filters,
             # transcendentals and GEMMs
             from concurrent.futures import ThreadPoolExecutor
 
-            with ThreadPoolExecutor(VIBRATION_THREADS) as pool:
+            with ThreadPoolExecutor(min(workers, len(todo))) as pool:
                 list(pool.map(one, todo))
         else:
             for i in todo:
@@ -602,12 +652,46 @@ def _vibration_and_sensing(arms, z, inputs, n_pre, *, rate, vibration, sensed_mi
                 if m in v.mirrors:
                     sensed[i] += weights[i][k] * vib_out[i]["displacement"][list(v.mirrors).index(m)]
         if arm.plant is not None:
-            sensed[i] += sensed_structure_opl(arm, inputs[i], sensed_mirrors, preroll=n_pre)
+            sensed[i] += sensed_structure_opl(arm, inputs[i], sensed_mirrors, preroll=n_pre, threads=threads)
     return vib_out, sensed, weights
 
 
+def _map_arms(fn, n_arm: int, threads) -> list:
+    """[fn(i) for i in range(n_arm)], over a pool of ``threads`` workers when that is 2 or more (``fn`` touches
+    arm i's rows only; numpy releases the GIL in its array work)."""
+    workers = 1 if threads is None else max(1, int(threads))
+    if workers < 2 or n_arm < 2:
+        return [fn(i) for i in range(n_arm)]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(min(workers, n_arm)) as pool:
+        return list(pool.map(fn, range(n_arm)))
+
+
+def _arms_rms(z: np.ndarray, threads) -> np.ndarray:
+    """:func:`imod.integrated.model.rms_about_mean` of each arm's rows (n_arm, n_state, n_t) -> (n_arm, n_state),
+    arm by arm (the same operations on any number of threads)."""
+    return np.stack(_map_arms(lambda i: rms_about_mean(z[i]), z.shape[0], threads))
+
+
+def _start_lines(vibration, n_t: int, rate, threads):
+    """With 2 or more threads on the fast path: a pool of ``threads - 1`` workers synthesising the arms' line
+    displacements while the structure is simulated (independent work; the result is the same), and the futures
+    per arm; else (None, None)."""
+    workers = VIBRATION_THREADS if threads is None else max(1, int(threads))
+    if not FAST_PATH or workers < 2 or vibration is None or rate is None:
+        return None, None
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(workers - 1)
+    futures = {i: pool.submit(arm_line_displacements, v, n_time=n_t, sample_rate_hz=rate)
+               for i, v in enumerate(vibration) if v is not None and v.lines}
+    return pool, futures
+
+
 def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, vibration: list | None = None,
-                  sensed_mirrors: Sequence[str] | None = None, sample_rate_hz: float | None = None) -> ArmsRun:
+                  sensed_mirrors: Sequence[str] | None = None, sample_rate_hz: float | None = None,
+                  threads: int | None = None) -> ArmsRun:
     """Open-loop beam states (structure through the LOM, vibration lines, atmosphere) and the arms' loops closed
     on them.
 
@@ -626,6 +710,10 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
         Mirrors with accelerometers (feed-forward): their normal motion's OPD is returned in ``sensed_opl``.
     sample_rate_hz : float, optional
         Simulation rate [Hz] (required with ``vibration``).
+    threads : int, optional
+        Worker threads of the structure simulator's outputs and of the vibration lines over arms (None: the module
+        defaults :data:`VIBRATION_THREADS`, :data:`imod.structure.simulate.OUTPUT_THREADS`); the result does not
+        depend on it.
 
     Returns
     -------
@@ -642,23 +730,31 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
     progress = Progress("integrated arms", steps=["structure", "vibration and accelerometers", "atmosphere", "loops"])
     progress.begin("structure", f"{sum(a.plant is not None for a in arms)} arms with a plant, {n_pre} preroll + "
                                 f"{n_t} samples, {len(labels)} beam-state rows")
-    z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre)
-    has_struct = np.array([arm.plant is not None for arm in arms])
-    z_struct_rms = np.where(has_struct[:, None], rms_about_mean(z), 0.0)
     if (vibration is not None or sensed_mirrors) and sample_rate_hz is None:
         raise ValueError("simulate_arms: sample_rate_hz is required with vibration lines or accelerometers")
-    progress.begin("vibration and accelerometers")
-    vib, sensed, weights = _vibration_and_sensing(arms, z, inputs, n_pre, rate=sample_rate_hz, vibration=vibration,
-                                                  sensed_mirrors=sensed_mirrors)
+    if vibration is not None and len(vibration) != len(arms):
+        raise ValueError(f"vibration has {len(vibration)} entries; expected one per arm ({len(arms)})")
+    pool, early = _start_lines(vibration, n_t, sample_rate_hz, threads)
+    try:
+        z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre, threads=threads)
+        has_struct = np.array([arm.plant is not None for arm in arms])
+        z_struct_rms = np.where(has_struct[:, None], _arms_rms(z, threads), 0.0)
+        progress.begin("vibration and accelerometers")
+        vib, sensed, weights = _vibration_and_sensing(arms, z, inputs, n_pre, rate=sample_rate_hz,
+                                                      vibration=vibration, sensed_mirrors=sensed_mirrors,
+                                                      threads=threads, early=early)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     centroid = disturbances["centroid_tilt"].values if "centroid_tilt" in disturbances else None
     progress.begin("atmosphere")
-    for i, arm in enumerate(arms):
-        atmosphere_beam_state(arm, piston_m=piston[i], tilt_rad=tilt[i],
-                              zernike_m=None if zern is None else zern[i], zernike_noll=noll, out=z[i],
-                              centroid_tilt_rad=None if centroid is None else centroid[i])
+    _map_arms(lambda i: atmosphere_beam_state(arms[i], piston_m=piston[i], tilt_rad=tilt[i],
+                                              zernike_m=None if zern is None else zern[i], zernike_noll=noll,
+                                              out=z[i], centroid_tilt_rad=None if centroid is None else centroid[i]),
+              len(arms), threads)
     iz1 = labels.index("Z1")
     rows = _image_rows(labels)
-    z_open_rms = rms_about_mean(z)
+    z_open_rms = _arms_rms(z, threads)
     image_open = z[:, rows].copy()
     piston_open = z[:, iz1].copy()
     progress.begin("loops", "tip/tilt and lateral pupil, closed on the open-loop beam states")
@@ -721,24 +817,26 @@ def _beam_variables(ds: xr.Dataset, run: ArmsRun) -> xr.Dataset:
                           axis2=("axis2", np.array(["x", "y"], dtype=object)))
     ds["beam_state"].attrs.update(units="1", long_name="beam-state label (LOM rows)")
     ds["axis2"].attrs.update(units="1", long_name="focal-plane / pupil axis")
-    ds["beam_state_closed_loop"] = var(z_cl, ("arm", "beam_state", "time"), "m",
-                                       "beam state z_i(t) with tip/tilt and pupil loops closed (Z1 before the DL)")
-    ds["beam_state_open_loop_rms"] = var(run.open_loop_rms, ("arm", "beam_state"), "m",
-                                         "rms of the open-loop beam state (atmosphere + structure)")
-    ds["beam_state_structure_rms"] = var(run.structure_rms, ("arm", "beam_state"), "m",
-                                         "rms of the structure-induced beam state (wind + seismic through the LOM)")
-    ds["image_open_loop"] = var(run.image_open, ("arm", "axis2", "time"), "m",
-                                "image position at the Coude focus, tip/tilt loop open")
-    ds["image_closed_loop"] = var(z_cl[:, rows], ("arm", "axis2", "time"), "m",
-                                  "image position at the Coude focus, tip/tilt loop closed")
+    new = {}                                    # added in one merge (each ds[k] = v is a merge of its own)
+    new["beam_state_closed_loop"] = var(z_cl, ("arm", "beam_state", "time"), "m",
+                                        "beam state z_i(t) with tip/tilt and pupil loops closed (Z1 before the DL)")
+    new["beam_state_open_loop_rms"] = var(run.open_loop_rms, ("arm", "beam_state"), "m",
+                                          "rms of the open-loop beam state (atmosphere + structure)")
+    new["beam_state_structure_rms"] = var(run.structure_rms, ("arm", "beam_state"), "m",
+                                          "rms of the structure-induced beam state (wind + seismic through the LOM)")
+    new["image_open_loop"] = var(run.image_open, ("arm", "axis2", "time"), "m",
+                                 "image position at the Coude focus, tip/tilt loop open")
+    new["image_closed_loop"] = var(z_cl[:, rows], ("arm", "axis2", "time"), "m",
+                                   "image position at the Coude focus, tip/tilt loop closed")
     rot = np.stack([np.zeros((2, n_t)) if r is None else r for r in loops["tiptilt_rotation"]])
-    ds["tiptilt_rotation"] = var(rot, ("arm", "axis2", "time"), "rad",
-                                 "rotation (rx, ry) of the tip/tilt mirror (M2 on a UT, M6 on an AT)")
+    new["tiptilt_rotation"] = var(rot, ("arm", "axis2", "time"), "rad",
+                                  "rotation (rx, ry) of the tip/tilt mirror (M2 on a UT, M6 on an AT)")
     if any(r is not None for r in loops["lateral_rotation"]):
         lrot = np.stack([np.zeros((2, n_t)) if r is None else r for r in loops["lateral_rotation"]])
-        ds["lateral_pupil_rotation"] = var(lrot, ("arm", "axis2", "time"), "rad",
-                                           "rotation (rx, ry) of M10, the lateral-pupil actuator (0 where ideal)")
-    ds["piston_open_loop"] = var(run.piston_open, ("arm", "time"), "m", "arm piston Z1, all loops open")
+        new["lateral_pupil_rotation"] = var(lrot, ("arm", "axis2", "time"), "rad",
+                                            "rotation (rx, ry) of M10, the lateral-pupil actuator (0 where ideal)")
+    new["piston_open_loop"] = var(run.piston_open, ("arm", "time"), "m", "arm piston Z1, all loops open")
+    ds = ds.assign(new)
     if run.vibration is not None and any(v is not None for v in run.vibration):
         ds = _vibration_variables(ds, run)
     return ds
@@ -763,13 +861,14 @@ def _vibration_variables(ds: xr.Dataset, run: ArmsRun) -> xr.Dataset:
         piston[i], beam[i] = v["piston"], v["beam_rms"]
     ds = ds.assign_coords(vibration_mirror=("vibration_mirror", np.array(mirrors, dtype=object)))
     ds["vibration_mirror"].attrs.update(units="1", long_name="mirror carrying vibration lines")
-    ds["vibration_opd_rms"] = var(model, ("arm", "vibration_mirror"), "m",
-                                  "rms OPD (Z1) of each mirror's vibration lines through the LOM (model)")
-    ds["vibration_opd_rms_table"] = var(table, ("arm", "vibration_mirror"), "m",
-                                        "quadrature sum of the table's line OPL rms per mirror (input)")
-    ds["vibration_piston"] = var(piston, ("arm", "time"), "m", "arm piston Z1 of the vibration lines (all mirrors)")
-    ds["beam_state_vibration_rms"] = var(beam, ("arm", "beam_state"), "m",
-                                         "rms of the vibration-induced beam state (mirror lines through the LOM)")
+    ds = ds.assign({
+        "vibration_opd_rms": var(model, ("arm", "vibration_mirror"), "m",
+                                 "rms OPD (Z1) of each mirror's vibration lines through the LOM (model)"),
+        "vibration_opd_rms_table": var(table, ("arm", "vibration_mirror"), "m",
+                                       "quadrature sum of the table's line OPL rms per mirror (input)"),
+        "vibration_piston": var(piston, ("arm", "time"), "m", "arm piston Z1 of the vibration lines (all mirrors)"),
+        "beam_state_vibration_rms": var(beam, ("arm", "beam_state"), "m",
+                                        "rms of the vibration-induced beam state (mirror lines through the LOM)")})
     for i, tid in enumerate(run.vibration_ids or []):
         if tid is not None:
             ds.attrs[f"arm{i}_vibration_telescope"] = tid

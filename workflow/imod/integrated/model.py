@@ -200,38 +200,64 @@ def rms_about_mean(z: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
 
 
+#: ModalSimulator per folded system (SHA-1 of Ad, Bd, S T C, S T D), the 8 most recent: a process running several
+#: cases (a campaign chain, a benchmark) factorises each plant once
+_SIMULATORS: dict = {}
+
+
 def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, int], *,
-                         preroll: int = 0) -> np.ndarray:
+                         preroll: int = 0, threads: int | None = None) -> np.ndarray:
     """S_i T_i G_i(u_i) of every arm, shape ``(n_arm, n_state, n_t)`` (zero for arms without a structure plant).
 
-    Arms sharing a plant are simulated as one batch; when that batch is the whole array the simulator's output
-    array is returned as is (no copy; C-contiguous, each beam-state row's time series contiguous).
+    Arms with equal folded systems (plant, LOM and frame transform; the same objects or equal values) are
+    simulated as one batch; when that batch is the whole array the simulator's output array is returned as is (no
+    copy; C-contiguous, each beam-state row's time series contiguous).
     ``inputs[i]`` (n_in, preroll + n_t): the first ``preroll`` samples precede t = 0; their states are propagated,
     their outputs not computed. ``inputs`` is a list (None for arms without a plant) or one (n_arm, n_in,
-    preroll + n_t) array.
+    preroll + n_t) array. ``threads``: of the simulator's outputs (:meth:`imod.structure.simulate.ModalSimulator.
+    simulate`; the result does not depend on it).
     """
+    import hashlib
+
     from imod.structure.simulate import ModalSimulator
 
-    groups: dict[int, list[int]] = {}
+    # arms whose folded systems are equal (the same objects, or telescope types with equal plant, LOM and frame
+    # transform) are one batch: one simulator, one set of GEMMs, the whole array's output without a copy
+    folded: dict[tuple, tuple] = {}
+    groups: dict[bytes, list[int]] = {}
+    systems: dict[bytes, tuple] = {}
     for i, arm in enumerate(arms):
-        if arm.plant is not None:
-            groups.setdefault(id(arm.plant), []).append(i)
+        if arm.plant is None:
+            continue
+        ids = (id(arm.plant), id(arm.lom), id(arm.to_lom))
+        if ids not in folded:
+            plant = arm.plant
+            rows = [list(plant["outputs"]).index(o) for o in arm.mirror_outputs]
+            # fold the optics into the output equation: z = (S T C) x + (S T D) u  (44 rows instead of 48 + a GEMM)
+            st = arm.lom @ arm.to_lom
+            system = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+                plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows], st @ np.asarray(plant["D"])[rows]))
+            h = hashlib.sha1()
+            for a in system:
+                h.update(repr(a.shape).encode())
+                h.update(a.tobytes())
+            folded[ids] = (h.digest(), system)
+        key, system = folded[ids]
+        groups.setdefault(key, []).append(i)
+        systems[key] = system
     out = None
-    for idx in groups.values():
-        if any(arms[i].to_lom is not arms[idx[0]].to_lom or arms[i].lom is not arms[idx[0]].lom for i in idx):
-            raise ValueError("arms sharing a plant must share its LOM and frame transform objects")
-        arm0 = arms[idx[0]]
-        plant = arm0.plant
-        rows = [list(plant["outputs"]).index(o) for o in arm0.mirror_outputs]
-        # fold the optics into the output equation: z = (S T C) x + (S T D) u  (44 rows instead of 48 + a GEMM)
-        st = arm0.lom @ arm0.to_lom
-        sim = ModalSimulator(plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows],
-                             st @ np.asarray(plant["D"])[rows])
+    for key, idx in groups.items():
+        sim = _SIMULATORS.get(key)
+        if sim is None:                 # the plant-dependent factorisation, once per folded system and process
+            sim = ModalSimulator(*systems[key])
+            while len(_SIMULATORS) >= 8:
+                _SIMULATORS.pop(next(iter(_SIMULATORS)))
+            _SIMULATORS[key] = sim
         if isinstance(inputs, np.ndarray) and idx == list(range(idx[0], idx[-1] + 1)):
             u = inputs[idx[0]:idx[-1] + 1]                        # consecutive arms of one array: no copy
         else:
             u = np.stack([inputs[i] for i in idx])
-        y = sim.simulate(u, discard=preroll, layout="state")      # (batch, n_state, n_t)
+        y = sim.simulate(u, discard=preroll, layout="state", threads=threads)      # (batch, n_state, n_t)
         if len(groups) == 1 and idx == list(range(len(arms))) and y.shape == tuple(shape):
             return y
         if out is None:

@@ -93,7 +93,7 @@ def fsu_coupling_from_tilt(fs: dict, tilt_rad: np.ndarray, *, telescopes: list[d
 
 def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[str], *, telescopes: list[dict],
                                  decimation: int, screen_residuals: list | None = None,
-                                 simulation_rate_hz: float | None = None) -> np.ndarray:
+                                 simulation_rate_hz: float | None = None, threads: int | None = None) -> np.ndarray:
     """H-band fibre coupling of each arm per sensor sample from the closed-loop beam state (integrated cases).
 
     The beam state's Noll rows ``Z2..`` (residual tilt and higher orders after the tip/tilt loop, OPD on the
@@ -121,11 +121,15 @@ def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[
     simulation_rate_hz : float, optional
         Rate of the beam-state samples [Hz], sample 0 at t = 0 of the screen series (required with
         ``screen_residuals``).
+    threads : int, optional
+        Worker threads of the overlap integral (None: :data:`imod.vinci.fiber.COUPLING_THREADS`); the result
+        does not depend on it.
 
     Returns
     -------
     numpy.ndarray, shape (n_arm, ceil(n_time / decimation))
-        Coupling efficiency [-] (ones with ``single_mode_coupling: false``).
+        Coupling efficiency [-] (ones with ``single_mode_coupling: false``); the overlap rule is
+        ``coupling_quadrature`` (:func:`imod.control.injection.beam_state_coupling`).
     """
     from imod.config.params import with_defaults
     from imod.control.fringe_sensor import FringeSensorConfig
@@ -143,25 +147,42 @@ def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[
             raise ValueError(f"simulation_rate_hz = {simulation_rate_hz!r}: a positive rate is required with "
                              "screen_residuals")
         times = period_mean(np.arange(beam_state.shape[-1], dtype=float), decimation) / float(simulation_rate_hz)
-    out = []
-    progress = Progress("FSU coupling: arms", len(telescopes))
-    for i, tel in enumerate(telescopes):
-        t = with_defaults(tel, "telescopes.*")
+    workers = 1 if threads is None else max(1, int(threads))
+    arm_pool = workers > 1 and len(telescopes) > 1
+
+    def one(i: int) -> np.ndarray:
+        t = with_defaults(telescopes[i], "telescopes.*")
         z = period_mean(beam_state[i], decimation)
         if not cfg.single_mode_coupling:
-            out.append(np.ones(z.shape[-1]))
-            continue
+            return np.ones(z.shape[-1])
         # the Zernike OPDs do not depend on the pupil scale; the shift [m] is in the laboratory pupil, so it
         # enters only where that pupil's diameter is in the slice
         lab = t.get("exit_pupil_diameter_m")
         shift = None if shift_rows is None or lab is None else z[shift_rows]
-        out.append(beam_state_coupling(z[rows], noll, pupil_diameter_m=lab or t["aperture_diameter_m"],
-                                       obscuration_ratio=t["central_obscuration_ratio"],
-                                       wavelength_m=cfg.wavelength_m, shift_m=shift,
-                                       grid_points=cfg.coupling_grid_points,
-                                       screen_residual=None if screen_residuals is None else screen_residuals[i],
-                                       times_s=None if screen_residuals is None else times))
-        progress.step()
+        # with several arms the threads go over arms, each arm's time chunks then serial (the same chunks and
+        # operations either way: the result does not depend on the thread count)
+        return beam_state_coupling(z[rows], noll, pupil_diameter_m=lab or t["aperture_diameter_m"],
+                                   obscuration_ratio=t["central_obscuration_ratio"],
+                                   wavelength_m=cfg.wavelength_m, shift_m=shift,
+                                   grid_points=cfg.coupling_grid_points, quadrature=cfg.coupling_quadrature,
+                                   screen_residual=None if screen_residuals is None else screen_residuals[i],
+                                   times_s=None if screen_residuals is None else times,
+                                   threads=1 if arm_pool else threads)
+
+    progress = Progress("FSU coupling: arms", len(telescopes))
+    if arm_pool:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(workers, len(telescopes))) as pool:
+            out = []
+            for r in pool.map(one, range(len(telescopes))):
+                out.append(r)
+                progress.step()
+    else:
+        out = []
+        for i in range(len(telescopes)):
+            out.append(one(i))
+            progress.step()
     return np.array(out)
 
 

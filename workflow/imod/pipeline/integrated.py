@@ -65,7 +65,7 @@ def build_arms(*, telescopes: list[dict], telescope_names: list[str], stations: 
 def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms: dict, control: dict,
                                  source: dict, atmosphere: dict, telescopes: list[dict], telescope_names: list[str],
                                  stations: list[str], transforms: dict | None = None,
-                                 fringe_sensor_noise: bool = True, root: str = ".") -> xr.Dataset:
+                                 fringe_sensor_noise: bool = True, root: str = ".", threads: int = 1) -> xr.Dataset:
     """Integrated closed loop of one case (structure + optics + tip/tilt + lateral pupil + fringe tracking).
 
     Returns the :func:`imod.control.loop.simulate_fringe_tracking` dataset (piston = the arms' total Z1) plus
@@ -78,6 +78,10 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
     Vibration lines (``telescopes.<T>.vibration``, table path relative to ``root``) add to the beam state through
     the LOM; with ``control.vibration_feedforward.enabled`` the accelerometer estimate is fed forward to the delay
     lines (:func:`with_feedforward`).
+
+    ``threads`` (>= 1) is the number of worker threads of every pool of this call (structure outputs, vibration
+    lines over arms, FSU coupling chunks): the pipeline passes the cores its rule declares (``snakemake.threads``).
+    The result is bitwise the same for any value (``tests/unit/test_integrated_fast_path.py``).
     """
     from imod.control.loop import simulate_fringe_tracking
     from imod.integrated.wiring import block_model
@@ -104,7 +108,7 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
                         vibration=arm_vibrations(telescopes, stations, has_lom=[t in loms for t in telescope_names],
                                                  root=root),
                         sensed_mirrors=list(ff.mirrors) if ff.enabled and len(arms) > 1 else None,
-                        sample_rate_hz=rate)
+                        sample_rate_hz=rate, threads=threads)
     rng = np.random.default_rng(control["seed"])
     if len(arms) == 1:
         # one arm: no baseline, so no fringe sensor, OPD controller or delay-line correction (and no scan
@@ -126,7 +130,7 @@ def integrated_closed_loop_stage(disturbances: xr.Dataset, *, plants: dict, loms
         progress.begin("FSU coupling", "single-mode coupling from the closed-loop beam state, per sensor sample")
         coupling = None if sensor.noise_free else fsu_coupling_from_beam_state(
             control["fringe_sensor"], run.beam_state, run.labels, telescopes=telescopes, decimation=ft.decimation,
-            screen_residuals=screen_residuals(disturbances), simulation_rate_hz=rate)
+            screen_residuals=screen_residuals(disturbances), simulation_rate_hz=rate, threads=threads)
         ff_opd = feedforward_opd(run, ff, control, rate) if ff.enabled else None   # vibration feed-forward
         piston = run.piston if ff_opd is None else run.piston + ff_opd
         progress.begin("fringe-tracking loop", f"sensor {float(ft.sensor.sample_rate_hz):g} Hz, fringe tracking "
@@ -245,10 +249,12 @@ def structure_transforms(loms: dict, plants: dict, telescopes: dict, *, root: st
 
 def integrated_stage(disturbances: xr.Dataset, *, lom_paths: list[str], plant_paths: list[str], control: dict,
                      integrated: dict, telescopes: list[dict], magnitude_h: float | None = None,
-                     root: str = ".") -> xr.Dataset:
+                     root: str = ".", threads: int = 1) -> xr.Dataset:
     """Integrated model closed loop (:func:`imod.pipeline.integrated.integrated_closed_loop_stage`) from the
     per-type artefacts: ``lom_paths`` in ``integrated.lom_types`` order, ``plant_paths`` in
-    ``integrated.plant_types`` order (``magnitude_h``: unused, the source slice is in ``integrated``)."""
+    ``integrated.plant_types`` order (``magnitude_h``: unused, the source slice is in ``integrated``);
+    ``threads``: worker threads of every pool of the call (the rule's ``snakemake.threads``; the result does not
+    depend on it)."""
     from imod.io.netcdf import read_dataset
 
     loms = {t: read_dataset(p) for t, p in zip(integrated["lom_types"], lom_paths, strict=True)}
@@ -260,4 +266,4 @@ def integrated_stage(disturbances: xr.Dataset, *, lom_paths: list[str], plant_pa
     return integrated_closed_loop_stage(
         disturbances, plants=plants, loms=loms, control=control, source=integrated["source"],
         atmosphere=integrated["atmosphere"], telescopes=telescopes, telescope_names=integrated["telescope_names"],
-        stations=integrated["stations"], transforms=transforms, root=root)
+        stations=integrated["stations"], transforms=transforms, root=root, threads=threads)

@@ -51,9 +51,9 @@ PREROLL_CHUNK = 64      # samples per coarse chunk when only the state after a d
 RANGE_DECADES = 200.0   # largest |mu|^-P in the rescaled panel scan, decades (float64 overflows at ~308)
 
 
-#: worker threads for the output stage (the GEMMs of independent panels); ``min(2, cpu count)`` by default,
-#: set ``IMOD_OUTPUT_THREADS=1`` to keep the simulator on one core
-OUTPUT_THREADS = int(os.environ.get("IMOD_OUTPUT_THREADS", min(2, os.cpu_count() or 1)))
+#: default worker threads for the output stage (the GEMMs of independent panels) when ``simulate`` is not given
+#: ``threads``: 1 (a pipeline job gets the cores its rule declares and passes them down), or ``IMOD_OUTPUT_THREADS``
+OUTPUT_THREADS = int(os.environ.get("IMOD_OUTPUT_THREADS", 1))
 
 
 def _blocks(Ad: np.ndarray) -> list[slice] | None:
@@ -348,7 +348,8 @@ class ModalSimulator:
             c = self._panel_cache[P] = (pw, inv)
         return c
 
-    def simulate(self, u: np.ndarray, *, discard: int = 0, layout: str = "time") -> np.ndarray:
+    def simulate(self, u: np.ndarray, *, discard: int = 0, layout: str = "time",
+                 threads: int | None = None) -> np.ndarray:
         """Outputs for inputs u, zero initial state.
 
         Parameters
@@ -365,6 +366,10 @@ class ModalSimulator:
             (Fortran order for (p, N); the cheapest when the outputs are consumed sample by sample).
             ``"state"``: C-contiguous (batch, p, N), each output's time series contiguous (the cheapest for
             later per-output row operations; each panel is transposed once while it is in the cache).
+        threads : int, optional
+            Threads (None: :data:`OUTPUT_THREADS`): with 2 or more, the panels' output GEMMs run on that many
+            workers while the calling thread computes the next panels' states. The result does not depend on it
+            (the same GEMM per panel).
 
         Returns
         -------
@@ -444,17 +449,19 @@ class ModalSimulator:
                 self._spread(Yp, local.Yg)
             np.copyto(Y[:, t0 - first:t0 - first + ns], Yp if direct else local.Yg)
 
-        # the panel outputs are independent once the panel's states are known: they run on a worker thread
-        # while the main thread computes the next panel's states (numpy releases the GIL in matmul/copy).
+        # the panel outputs are independent once the panel's states are known: they run on `threads` worker
+        # threads while the calling thread computes the next panels' states (numpy releases the GIL in
+        # matmul/copy; the states are ~1/4 of the work, so the workers and the caller share the cores).
         # Panel work arrays come from a small ring (cache-resident, no allocation per call); a buffer is reused
         # once the outputs that read it are done.
         n_panels = -(-nc // P)
         pool = None
-        if OUTPUT_THREADS > 1 and n_panels > 1:
+        workers = OUTPUT_THREADS if threads is None else max(1, int(threads))
+        if workers > 1 and n_panels > 1:
             from concurrent.futures import ThreadPoolExecutor
 
-            pool = ThreadPoolExecutor(OUTPUT_THREADS - 1)
-        ring = [np.empty((nb, P, Kw)) for _ in range(1 if pool is None else 3)]
+            pool = ThreadPoolExecutor(workers)
+        ring = [np.empty((nb, P, Kw)) for _ in range(1 if pool is None else workers + 2)]
         busy: list = [None] * len(ring)
         for ip, c0 in enumerate(range(c_start, nc, P)):
             pc = min(P, nc - c0)

@@ -20,7 +20,22 @@ exp(-pi W |tau|), E|A|^2 = sigma^2) on a carrier of slowly wandering frequency,
 
 whose autocorrelation with df = 0 is sigma^2 exp(-pi W |tau|) cos(2 pi f0 tau): a Lorentzian line of FWHM W and
 variance sigma^2 (the narrow-band limit of a lightly damped resonance, damping ratio zeta = W / (2 f0), driven by
-white noise). df(t) is an Ornstein-Uhlenbeck frequency wander of rms ``drift_hz`` and correlation time
+white noise).
+
+Envelope nodes (issue 17). The envelope is drawn exactly (an AR(1) with rho_D = exp(-pi W D dt)) on nodes every
+D = :func:`envelope_step` samples (the largest of 1, 2, 4, .., ``ENVELOPE_MAX_STEP`` with pi W D dt <=
+``ENVELOPE_TOLERANCE``) and linearly interpolated between them, the nodes scaled by 1 / sqrt(c),
+c = 1 - (1 - rho_D) (D^2 - 1) / (3 D^2), so that the record's mean variance stays sigma^2 exactly. The variance
+ripples within each node interval by at most (1 - rho_D) / 2 <= ENVELOPE_TOLERANCE / 2 = 2 % (a cyclostationary
+modulation at fs / D, well below the 1 / (2 sqrt(pi W T)) seed scatter of the rms, 9 % for W = 1 Hz over 10 s),
+and the interpolation keeps the Lorentzian's core (the envelope spectrum is multiplied by sinc^2(f D dt) >= 0.9998
+within its FWHM) but not its far tail: beyond fs / 2D from f0, where the Lorentzian has 2 W D / (pi fs) <= 0.8 % of
+the line's power, the interpolated line has < 0.1 % (the rest is in the core, whose variance is kept; measured for
+W = 1..10 Hz, ``tests/unit/test_structure_vibration.py``). The carrier of a
+line without wander is exp(i (2 pi u + 2 pi f0 dt (k + 1))) in closed form. Cost per line and sample: 2 / D
+normal draws instead of 2 (the draws were the model's largest cost: 1e7 per 10 s of 8 UT arms).
+
+Frequency wander. df(t) is an Ornstein-Uhlenbeck frequency wander of rms ``drift_hz`` and correlation time
 ``drift_time_s`` (0: none). The table widths are resolution-limited upper bounds (0.488 Hz bins, one month of
 data, so they already contain the month's wander): the default adds no drift [assumption A2 of the table
 proposes 0.5 Hz where a model needs one].
@@ -44,9 +59,14 @@ import numpy as np
 
 from imod.config.params import ConfigParams, check
 
-__all__ = ["MNII_GEOMETRIC_FACTOR", "Vibration", "VibrationLine", "line_phase_rad", "line_psd", "line_series",
-           "read_vibration_lines", "record_length_s", "rms_relative_scatter", "telescope_id_for_station",
-           "vibration_displacements"]
+__all__ = ["ENVELOPE_MAX_STEP", "ENVELOPE_TOLERANCE", "MNII_GEOMETRIC_FACTOR", "Vibration", "VibrationLine",
+           "envelope_step", "line_envelope_nodes", "line_phase_rad", "line_psd", "line_series", "read_vibration_lines",
+           "record_length_s", "rms_relative_scatter", "telescope_id_for_station", "vibration_displacements"]
+
+#: longest envelope node step [samples] (module docstring, "Envelope nodes"); a power of two
+ENVELOPE_MAX_STEP = 16
+#: largest pi W D dt of an envelope node step (1 - rho_D <= this: variance ripple <= half of it)
+ENVELOPE_TOLERANCE = 0.04
 
 #: OPL per mirror-normal displacement of the MANHATTAN II software (S1 in the table header: mn2_dashboard_functions,
 #: "checked with Salman on Aug 13 2022"); M1/M2 normal incidence, M3/M4 45 deg folds
@@ -231,7 +251,8 @@ def line_series(line: VibrationLine, *, sample_rate_hz: float, n_samples: int, r
     n_samples : int
         Samples.
     rng : numpy.random.Generator
-        Draws 2 n (envelope) and, with drift, n + 1 (wander) standard normals, in that order.
+        Draws 2 n_nodes (envelope nodes, :func:`line_envelope_nodes`) and, with drift, n + 1 (wander) standard
+        normals, in that order, then the start phase.
     drift_time_s : float
         Correlation time of the frequency wander [s].
     amplitude : {"displacement", "opl"}
@@ -242,16 +263,73 @@ def line_series(line: VibrationLine, *, sample_rate_hz: float, n_samples: int, r
     ndarray, shape (n_samples,)
         [m]
     """
-    from scipy.signal import lfilter
-
     sigma = line.displacement_rms_m if amplitude == "displacement" else line.opl_rms_m
     dt = 1.0 / sample_rate_hz
-    rho = np.exp(-np.pi * line.width_hz * dt)
-    w = (rng.standard_normal(n_samples) + 1j * rng.standard_normal(n_samples)) * (sigma / np.sqrt(2.0))
-    w[0] /= np.sqrt(max(1.0 - rho ** 2, 1e-300))                         # stationary start: A_0 ~ CN(0, sigma^2)
-    env = lfilter([np.sqrt(1.0 - rho ** 2)], [1.0, -rho], w)
+    step = envelope_step(line.width_hz, sample_rate_hz)
+    nodes = line_envelope_nodes(line, n_samples, dt, step, rng, sigma)
+    k = np.arange(n_samples)
+    f = (k % step) / step                                                # linear between the nodes
+    env = (1.0 - f) * nodes[k // step] + f * nodes[np.minimum(k // step + 1, len(nodes) - 1)]
     phase = line_phase_rad(line, n_samples, dt, drift_time_s, rng)
     return np.sqrt(2.0) * np.real(env * np.exp(1j * phase))
+
+
+def envelope_step(width_hz: float, sample_rate_hz: float) -> int:
+    """Envelope node step D [samples] of a line: the largest of 1, 2, 4, .., :data:`ENVELOPE_MAX_STEP` with
+    pi W D / fs <= :data:`ENVELOPE_TOLERANCE` (module docstring, "Envelope nodes").
+
+    Parameters
+    ----------
+    width_hz : float
+        Line FWHM W [Hz].
+    sample_rate_hz : float
+        Sample rate fs [Hz].
+
+    Returns
+    -------
+    int
+    """
+    d = 1
+    while 2 * d <= ENVELOPE_MAX_STEP and np.pi * width_hz * 2 * d / sample_rate_hz <= ENVELOPE_TOLERANCE:
+        d *= 2
+    return d
+
+
+def line_envelope_nodes(line: VibrationLine, n_samples: int, dt_s: float, step: int, rng: np.random.Generator,
+                        sigma: float) -> np.ndarray:
+    """Complex envelope A of a line at its nodes, samples 0, D, 2D, .. (covering n_samples - 1), stationary start.
+
+    The Ornstein-Uhlenbeck envelope sampled every D dt (AR(1), rho_D = exp(-pi W D dt)), scaled by 1 / sqrt(c),
+    c = 1 - (1 - rho_D) (D^2 - 1) / (3 D^2): the mean variance of its linear interpolation over a node interval
+    (module docstring).
+
+    Parameters
+    ----------
+    line : VibrationLine
+    n_samples : int
+    dt_s : float
+        Sample interval [s].
+    step : int
+        Node step D [samples] (:func:`envelope_step`).
+    rng : numpy.random.Generator
+        Draws 2 n_nodes standard normals (real parts, then imaginary parts).
+    sigma : float
+        Line rms (E|A|^2 = sigma^2 on average over the interpolated record).
+
+    Returns
+    -------
+    ndarray, complex, shape (ceil((n_samples - 1) / D) + 1,)
+    """
+    from scipy.signal import lfilter
+
+    n_nodes = -(-(max(int(n_samples), 1) - 1) // step) + 1
+    rho = np.exp(-np.pi * line.width_hz * dt_s * step)
+    c = 1.0 - (1.0 - rho) * (step * step - 1) / (3.0 * step * step)
+    w = rng.standard_normal((2, n_nodes))
+    w *= sigma / np.sqrt(2.0 * c)
+    w[:, 0] /= np.sqrt(max(1.0 - rho ** 2, 1e-300))                    # stationary start: A_0 ~ CN(0, sigma^2 / c)
+    env = lfilter([np.sqrt(1.0 - rho ** 2)], [1.0, -rho], w, axis=-1)
+    return env[0] + 1j * env[1]
 
 
 def line_phase_rad(line: VibrationLine, n_samples: int, dt_s: float, drift_time_s: float,
@@ -274,16 +352,17 @@ def line_phase_rad(line: VibrationLine, n_samples: int, dt_s: float, drift_time_
     Returns
     -------
     ndarray, shape (n_samples,)
-        Phase [rad], 2 pi (phi0 + cumulative sum of f dt).
+        Phase [rad], 2 pi (phi0 + cumulative sum of f dt); without wander 2 pi (phi0 + f0 dt (k + 1)).
     """
     from scipy.signal import lfilter
 
+    if line.drift_hz <= 0:       # constant frequency: the cumulative sum in closed form (no rounding build-up)
+        return 2 * np.pi * rng.uniform() + 2 * np.pi * (line.frequency_hz * dt_s) * np.arange(1, n_samples + 1)
     freq = np.full(n_samples, line.frequency_hz)
-    if line.drift_hz > 0:
-        r = np.exp(-dt_s / drift_time_s)
-        e = rng.standard_normal(n_samples + 1) * line.drift_hz
-        e[1:] *= np.sqrt(1.0 - r ** 2)
-        freq = freq + lfilter([1.0], [1.0, -r], e)[1:]
+    r = np.exp(-dt_s / drift_time_s)
+    e = rng.standard_normal(n_samples + 1) * line.drift_hz
+    e[1:] *= np.sqrt(1.0 - r ** 2)
+    freq = freq + lfilter([1.0], [1.0, -r], e)[1:]
     return 2 * np.pi * rng.uniform() + 2 * np.pi * np.cumsum(freq) * dt_s
 
 

@@ -26,14 +26,18 @@ import threading
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["SHAKLAN_RODDIER_BETA_OPT", "coupling_amplitude", "coupling_amplitude_series", "coupling_map",
-           "gaussian_mode", "interpolate_map", "mode_radius_in_pupil", "optimal_mode_field_radius",
-           "shaklan_roddier_efficiency", "zernike_pupil_basis"]
+__all__ = ["SHAKLAN_RODDIER_BETA_OPT", "coupling_amplitude", "coupling_amplitude_nodes", "coupling_amplitude_series",
+           "coupling_map", "gaussian_mode", "interpolate_map", "mode_radius_in_pupil", "optimal_mode_field_radius",
+           "polar_pupil_nodes", "shaklan_roddier_efficiency", "zernike_pupil_basis"]
 
-#: worker threads of :func:`coupling_amplitude_series` over its time chunks (``IMOD_COUPLING_THREADS=1``: one
-#: core; the result is the same either way, each chunk is computed by the same operations)
-COUPLING_THREADS = int(os.environ.get("IMOD_COUPLING_THREADS", min(2, os.cpu_count() or 1)))
+#: default worker threads of :func:`coupling_amplitude_series` over its time chunks when it is not given
+#: ``threads``: 1, or ``IMOD_COUPLING_THREADS`` (the result is the same either way, each chunk is computed by the
+#: same operations)
+COUPLING_THREADS = int(os.environ.get("IMOD_COUPLING_THREADS", 1))
 SHAKLAN_RODDIER_BETA_OPT = 1.1209  # argmax of 2[(1-exp(-b^2))/b]^2 (derived; docs/physics.md §5)
+#: largest bound of the shift exponent |m| = |2 y·δ| / W² over a time chunk for which the float32 coupling takes
+#: exp(m) as 1 + m + m²/2 (remainder <= |m|³/6 e^|m| = 2.1e-8, below float32 resolution; :func:`_coupling_chunk_phase`)
+SHIFT_SERIES_MAX = 5e-3
 
 
 def mode_radius_in_pupil(wavelength_m: float | np.ndarray, focal_length_m: float, mode_field_radius_m: float
@@ -245,17 +249,19 @@ def zernike_pupil_basis(noll_indices, x_m: np.ndarray, radius_m: float) -> np.nd
     return np.moveaxis(b[..., noll - 1], -1, 0)
 
 
-def _residual_inputs(residual_opd_m, n: int, n_t: int, *others):
-    """Validated ``residual_opd_m`` of :func:`coupling_amplitude_series`: (maps (n_maps, n, n), integer index k,
-    fraction f) per time sample, or (None, None, None)."""
+def _residual_inputs(residual_opd_m, space: tuple, n_t: int, *others):
+    """Validated ``residual_opd_m`` of :func:`coupling_amplitude_series` / :func:`coupling_amplitude_nodes`: (maps
+    (n_maps, *space), integer index k, fraction f) per time sample, or (None, None, None); ``space`` is (n, n)
+    (grid) or (N,) (nodes)."""
     if residual_opd_m is None:
         return None, None, None
     if not isinstance(residual_opd_m, tuple | list) or len(residual_opd_m) != 2:
-        raise ValueError("residual_opd_m must be the pair (maps (n_maps, n, n), position (n_t,))")
+        raise ValueError("residual_opd_m must be the pair (maps (n_maps, ...), position (n_t,))")
     maps = np.asarray(residual_opd_m[0])
     pos = np.asarray(residual_opd_m[1], dtype=float)
-    if maps.ndim != 3 or maps.shape[1:] != (n, n) or maps.shape[0] < 1:
-        raise ValueError(f"residual_opd_m maps have shape {maps.shape}; expected (n_maps, {n}, {n})")
+    if maps.ndim != 1 + len(space) or maps.shape[1:] != tuple(space) or maps.shape[0] < 1:
+        sp = ", ".join(map(str, space))
+        raise ValueError(f"residual_opd_m maps have shape {maps.shape}; expected (n_maps, {sp})")
     inputs_given = any(o is not None for o in others)
     if pos.ndim != 1 or (inputs_given and pos.size != n_t):
         raise ValueError(f"residual_opd_m position has shape {pos.shape}; expected ({n_t},) like the other inputs")
@@ -341,10 +347,83 @@ def _residual_chunk(rm: np.ndarray, k: np.ndarray, f: np.ndarray) -> np.ndarray:
     return rm[k].T * (1.0 - f)[None, :] + rm[k1].T * f[None, :]
 
 
+def _phase_setup(ctx: dict, basis_m: np.ndarray, vw64: np.ndarray) -> dict:
+    """Work arrays of :func:`_coupling_chunk_phase` (float32, one wavelength, modal OPD): the modal maps, residual
+    maps and node coordinates pre-scaled to phase [rad] and to the shift exponent (-2 y / W^2 [m^-1]), the weights as
+    the real matrix [Re w; Im w] (2 n_comp, N)."""
+    s0, kappa = ctx["sigma"][0], ctx["kappa"]
+    w = ctx["weights"][0].astype(complex)
+    rm = ctx["rm"]
+    v, u = vw64[:, 0], vw64[:, 1]
+    poly = np.stack([np.ones_like(v), v, u, 0.5 * v * v, v * u, 0.5 * u * u])       # (6, N) [1, m, m, m2, ..]
+    w6 = (poly[:, None, :] * w[None, :, :]).reshape(-1, w.shape[-1])                   # (6 n_comp, N)
+    real = not np.any(w.imag)          # a real field (the FSU's): the imaginary rows are zero and left out
+    return {"bt": np.ascontiguousarray((basis_m * (2.0 * np.pi * s0)).T, dtype=np.float32),
+            "rm": None if rm is None else np.asarray(rm * np.float32(2.0 * np.pi * s0), dtype=np.float32),
+            "vw": np.ascontiguousarray(vw64 * (-2.0 * kappa * s0**2), dtype=np.float32),
+            "w2": np.ascontiguousarray(w.real if real else np.vstack([w.real, w.imag]), dtype=np.float32),
+            "w12": np.ascontiguousarray(w6.real if real else np.vstack([w6.real, w6.imag]), dtype=np.float32),
+            "real": real, "vmax": float(np.abs(v).max(initial=0.0)), "wmax": float(np.abs(u).max(initial=0.0))}
+
+
+def _coupling_chunk_phase(ctx: dict, t0: int, t1: int) -> None:
+    """:func:`_coupling_chunk` for float32, one wavelength and a modal OPD (the FSU's case), as real arrays.
+
+    Per node and sample: the phase 2πσΦ (one GEMM of the pre-scaled modal maps, plus the pre-scaled residual),
+    cos and sin written to contiguous arrays, each times the shift factor exp(−2 y·δ/W²) (one GEMM of the
+    pre-scaled coordinates and an exp), and the overlap as real GEMMs [Re w; Im w]·cos and ·sin combined into
+    η = (Re w cos − Im w sin) + i (Re w sin + Im w cos): the same products as the complex path without the
+    interleaved complex work array.
+
+    When the chunk's shift exponent m = −2(v δv + w δw)/W² is bounded by :data:`SHIFT_SERIES_MAX` on every node
+    (|m| <= |α| max|v| + |β| max|w|, α = −2δv/W², β = −2δw/W²), exp(m) is its series 1 + m + m²/2, whose
+    remainder |m|³/6 e^|m| <= 2.1e-8 is below float32 resolution (6e-8): the series' six node polynomials
+    (1, v, w, v²/2, v w, w²/2) go into the weights (one GEMM of 6 × more rows) and their per-sample coefficients
+    (1, α, β, α², α β, β²) are applied to the node sums, so the shift costs no work per node."""
+    p, coef, tilt, shift, rows, out = ctx["phase1"], ctx["coef"], ctx["tilt"], ctx["shift"], ctx["rows"], ctx["out"]
+    work = ctx["local"].__dict__.setdefault("work", {})        # this thread's work arrays
+    shape = (ctx["n_nodes"], t1 - t0)
+    c = coef[:, t0:t1] if tilt is None else np.vstack([coef[:, t0:t1], tilt[:, t0:t1]])
+    phi = np.matmul(p["bt"], c, out=_buf(work, "phi", shape, np.float32))
+    if p["rm"] is not None:
+        phi += _residual_chunk(p["rm"], ctx["res_k"][t0:t1], ctx["res_f"][t0:t1])
+    cs = np.cos(phi, out=_buf(work, "c", shape, np.float32))
+    sn = np.sin(phi, out=phi)
+    n = len(rows)
+    series = None
+    if shift is not None:
+        scale = -2.0 * ctx["kappa"] * ctx["sigma"][0] ** 2
+        al, be = scale * shift[0, t0:t1], scale * shift[1, t0:t1]
+        if np.abs(al).max() * p["vmax"] + np.abs(be).max() * p["wmax"] <= SHIFT_SERIES_MAX:
+            series = np.stack([np.ones_like(al), al, be, al * al, al * be, be * be])       # (6, nt)
+        else:
+            m = np.matmul(p["vw"], ctx["shift_f"][:, t0:t1], out=_buf(work, "m", shape, np.float32))
+            np.exp(m, out=m)
+            cs *= m
+            sn *= m
+    nr = 1 if p["real"] else 2
+    if series is None:
+        a = p["w2"] @ cs
+        b = p["w2"] @ sn
+    else:   # rows (real | imaginary part) x (polynomial k) x component, summed over k with the series weights
+        a = np.einsum("rkcn,kn->rcn", (p["w12"] @ cs).reshape(nr, 6, n, -1), series).reshape(nr * n, -1)
+        b = np.einsum("rkcn,kn->rcn", (p["w12"] @ sn).reshape(nr, 6, n, -1), series).reshape(nr * n, -1)
+    if p["real"]:
+        eta = a + 1j * b
+    else:
+        eta = (a[:n] - b[n:]) + 1j * (b[:n] + a[n:])
+    if shift is not None:
+        eta *= np.exp(-ctx["kappa"] * ctx["sigma"][0] ** 2 * (shift[0, t0:t1] ** 2 + shift[1, t0:t1] ** 2))[None, :]
+    out[0, rows, t0:t1] = eta
+
+
 def _coupling_chunk(ctx: dict, t0: int, t1: int) -> None:
     """Columns t0:t1 of :func:`coupling_amplitude_series` into ``ctx["out"]`` (one time chunk)."""
+    if ctx.get("phase1") is not None:
+        _coupling_chunk_phase(ctx, t0, t1)
+        return
     basis, coef, cube, tilt, shift = ctx["basis"], ctx["coef"], ctx["cube"], ctx["tilt"], ctx["shift"]
-    iv, iw, vw, rm, single, lam = ctx["iv"], ctx["iw"], ctx["vw"], ctx["rm"], ctx["single"], ctx["lam"]
+    n_nodes, vw, rm, single, lam = ctx["n_nodes"], ctx["vw"], ctx["rm"], ctx["single"], ctx["lam"]
     sigma, uniform, kappa, weights, rows, out = (ctx["sigma"], ctx["uniform"], ctx["kappa"], ctx["weights"],
                                                  ctx["rows"], ctx["out"])
     basis_t, shift_f = ctx["basis_t"], ctx["shift_f"]
@@ -352,9 +431,10 @@ def _coupling_chunk(ctx: dict, t0: int, t1: int) -> None:
     phi = None  # OPD + tilt path [m], (N, nt)
     if basis is not None:
         c = coef[:, t0:t1] if tilt is None else np.vstack([coef[:, t0:t1], tilt[:, t0:t1]])
-        phi = np.matmul(basis_t, c, out=_buf(work, "phi", (len(iv), t1 - t0), np.result_type(basis_t, c)))
+        phi = np.matmul(basis_t, c, out=_buf(work, "phi", (n_nodes, t1 - t0), np.result_type(basis_t, c)))
     elif cube is not None:
-        phi = cube[t0:t1, iv, iw].T
+        idx = ctx["cube_index"]                                  # grid cube (n_t, n, n): the pupil pixels
+        phi = (cube[t0:t1] if idx is None else cube[t0:t1, idx[0], idx[1]]).T
         if tilt is not None:
             phi = phi + vw @ tilt[:, t0:t1]
     elif tilt is not None:
@@ -366,7 +446,7 @@ def _coupling_chunk(ctx: dict, t0: int, t1: int) -> None:
     ydot = s2 = None
     if shift is not None:
         sh = (shift_f if single else shift)[:, t0:t1]
-        ydot = np.matmul(vw, sh, out=_buf(work, "ydot", (len(iv), t1 - t0), np.result_type(vw, sh)))  # y·δ [m²]
+        ydot = np.matmul(vw, sh, out=_buf(work, "ydot", (n_nodes, t1 - t0), np.result_type(vw, sh)))  # y·δ [m²]
         s2 = shift[0, t0:t1] ** 2 + shift[1, t0:t1] ** 2
     # per pixel and sample: exp(i 2πσ_k Φ − 2 κ σ_k² y·δ), κσ² = 1/W² (analytic Gaussian-mode shift)
     if phi is None and shift is None:
@@ -392,30 +472,32 @@ def _coupling_chunk(ctx: dict, t0: int, t1: int) -> None:
         out[k, rows, t0:t1] = eta
 
 
-def _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, n: int):
-    """Validated time-dependent inputs of :func:`coupling_amplitude_series` and their common length n_t.
+def _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, space: tuple):
+    """Validated time-dependent inputs of :func:`coupling_amplitude_series` (``space`` = (n, n), the grid) or
+    :func:`coupling_amplitude_nodes` (``space`` = (N,), the nodes) and their common length n_t.
 
     Returns ``(basis, coef, cube, tilt, shift, n_t)``: the modal pair (or None), the OPD cube (or None), the tilt
     and shift as float arrays (or None) and the number of time samples (1 when all inputs are None).
     """
     lengths = {}
     basis = coef = cube = None
+    sp = ", ".join(map(str, space))
     if phase_opd_m is not None:
         if isinstance(phase_opd_m, tuple | list):
             if len(phase_opd_m) != 2:
                 raise ValueError(f"phase_opd_m is a sequence of length {len(phase_opd_m)}; expected the pair "
-                                 "(basis (n_modes, n, n), coefficients (n_modes, n_t))")
+                                 f"(basis (n_modes, {sp}), coefficients (n_modes, n_t))")
             basis, coef = (np.asarray(a, dtype=float) for a in phase_opd_m)
-            if basis.ndim != 3 or basis.shape[1:] != (n, n):
-                raise ValueError(f"phase_opd_m basis has shape {basis.shape}; expected (n_modes, {n}, {n})")
+            if basis.ndim != 1 + len(space) or basis.shape[1:] != tuple(space):
+                raise ValueError(f"phase_opd_m basis has shape {basis.shape}; expected (n_modes, {sp})")
             if coef.ndim != 2 or coef.shape[0] != basis.shape[0]:
                 raise ValueError(f"phase_opd_m coefficients have shape {coef.shape}; expected "
                                  f"({basis.shape[0]}, n_t) matching the basis")
             lengths["phase_opd_m"] = coef.shape[1]
         else:
             cube = np.asarray(phase_opd_m, dtype=float)
-            if cube.ndim != 3 or cube.shape[1:] != (n, n):
-                raise ValueError(f"phase_opd_m has shape {cube.shape}; expected (n_t, {n}, {n}) or a "
+            if cube.ndim != 1 + len(space) or cube.shape[1:] != tuple(space):
+                raise ValueError(f"phase_opd_m has shape {cube.shape}; expected (n_t, {sp}) or a "
                                  "(basis, coefficients) pair")
             lengths["phase_opd_m"] = cube.shape[0]
     for name, arr in (("tilt_exit_rad", tilt_exit_rad), ("shift_m", shift_m)):
@@ -430,6 +512,16 @@ def _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, n: int):
     tilt = None if tilt_exit_rad is None else np.asarray(tilt_exit_rad, dtype=float)
     shift = None if shift_m is None else np.asarray(shift_m, dtype=float)
     return basis, coef, cube, tilt, shift, n_t
+
+
+def _wavelengths(wavelength_m, chunk_elements: int) -> np.ndarray:
+    """Validated wavelength(s) as a 1-D array [m] (and a positive ``chunk_elements``)."""
+    lam = np.atleast_1d(np.asarray(wavelength_m, dtype=float))
+    if lam.ndim != 1 or not np.all(np.isfinite(lam)) or np.any(lam <= 0):
+        raise ValueError(f"wavelength_m = {wavelength_m!r}: expected a positive float or 1-D array [m]")
+    if chunk_elements < 1:
+        raise ValueError(f"chunk_elements = {chunk_elements}: expected a positive integer")
+    return lam
 
 
 def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_m, focal_length_m: float,
@@ -449,10 +541,8 @@ def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_
     tilt phase is referenced to the pupil centre (it moves with the beam): the shift adds no piston
     (assumption: the piston of the beam is its pupil-mean OPD).
 
-    Cost: on the N pixels where the field is non-zero, the OPD (and tilt) map of a time chunk is one
-    GEMM (N × modes)·(modes × times); per time sample and pixel, two complex exponentials when the
-    wavelengths are uniform in wavenumber (exp(i2πσ₀Δφ) and the step exp(i2πΔσΔφ), then products),
-    one per wavelength otherwise; the sum over pixels is a GEMM (components × N)·(N × times).
+    The grid's non-zero pixels are the nodes of :func:`coupling_amplitude_nodes` (weight ΔvΔw each), which
+    evaluates the sum; see there for the cost.
 
     Parameters
     ----------
@@ -501,61 +591,131 @@ def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_
     n = len(x_m)
     if field.ndim < 2 or field.shape[-2:] != (n, n):
         raise ValueError(f"field has shape {field.shape}; expected (..., {n}, {n}) on the grid x_m of length {n}")
-    scalar_lambda = np.ndim(wavelength_m) == 0
-    lam = np.atleast_1d(np.asarray(wavelength_m, dtype=float))
-    if lam.ndim != 1 or not np.all(np.isfinite(lam)) or np.any(lam <= 0):
-        raise ValueError(f"wavelength_m = {wavelength_m!r}: expected a positive float or 1-D array [m]")
-    if chunk_elements < 1:
-        raise ValueError(f"chunk_elements = {chunk_elements}: expected a positive integer")
-
-    # --- time-dependent inputs and their common length n_t
-    basis, coef, cube, tilt, shift, n_t = _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, n)
-    res_maps, res_k, res_f = _residual_inputs(residual_opd_m, n, n_t, phase_opd_m, tilt_exit_rad, shift_m)
-    if res_maps is not None and phase_opd_m is None and tilt_exit_rad is None and shift_m is None:
-        n_t = len(res_k)
-
-    # --- masked pupil pixels and the static weights E·Ψ·ΔvΔw per wavelength
-    lead = field.shape[:-2]
+    lam = _wavelengths(wavelength_m, chunk_elements)
+    basis, coef, cube, tilt, shift, n_t = _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, (n, n))
+    res = _residual_inputs(residual_opd_m, (n, n), n_t, phase_opd_m, tilt_exit_rad, shift_m)
+    if res[0] is not None and phase_opd_m is None and tilt_exit_rad is None and shift_m is None:
+        n_t = len(res[1])
+    # the masked pupil pixels are the nodes, each of weight dv dw
     f2 = field.reshape(-1, n, n)
-    mask = np.any(f2 != 0, axis=0)
-    iv, iw = np.nonzero(mask)
-    v, w = x_m[iv], x_m[iw]
-    fm = f2[:, iv, iw]  # (n_comp, N)
-    rows = np.flatnonzero(np.any(fm != 0, axis=1))
-    fm = fm[rows]
+    iv, iw = np.nonzero(np.any(f2 != 0, axis=0))
     dx = x_m[1] - x_m[0]
+    nodes = dict(field=f2[:, iv, iw], v=x_m[iv], w=x_m[iw], area=np.full(len(iv), dx * dx),
+                 basis=None if basis is None else basis[:, iv, iw], cube=cube, cube_index=(iv, iw),
+                 residual=None if res[0] is None else (res[0][:, iv, iw], res[1], res[2]))
+    out = _coupling_nodes(nodes, lam, n_t, coef=coef, tilt=tilt, shift=shift, focal_length_m=focal_length_m,
+                          mode_field_radius_m=mode_field_radius_m, chunk_elements=chunk_elements,
+                          single_precision=single_precision, threads=threads)
+    out = out.reshape(lam.shape + field.shape[:-2] + (n_t,))
+    return out[0] if np.ndim(wavelength_m) == 0 else out
+
+
+def coupling_amplitude_nodes(field: np.ndarray, v_m: np.ndarray, w_m: np.ndarray, area_m2: np.ndarray, *,
+                             wavelength_m, focal_length_m: float, mode_field_radius_m: float, phase_opd_m=None,
+                             tilt_exit_rad: np.ndarray | None = None, shift_m: np.ndarray | None = None,
+                             chunk_elements: int = 2**17, residual_opd_m=None, single_precision: bool = False,
+                             threads: int | None = None) -> np.ndarray:
+    """The overlap integral of :func:`coupling_amplitude_series` by a quadrature rule on pupil nodes.
+
+    η(t) = Σ_p a_p E_p exp(i 2π/λ [Δφ_p(t) + θ(t)·y_p]) Ψ(y_p + δ(t)), y_p = (v_p, w_p), a_p the node weights
+    (areas), e.g. :func:`polar_pupil_nodes` (a product Gauss rule on the annulus) or the grid pixels (what
+    :func:`coupling_amplitude_series` passes). Unit power of the field means Σ_p a_p |E_p|² = 1.
+
+    Cost: on the N nodes where the field is non-zero, the OPD (and tilt) map of a time chunk is one GEMM
+    (N × modes)·(modes × times); per time sample and node, two complex exponentials when the wavelengths are
+    uniform in wavenumber (exp(i2πσ₀Δφ) and the step exp(i2πΔσΔφ), then products), one per wavelength
+    otherwise (float32: a cos, a sin and, with a shift, an exp); the sum over nodes is a GEMM
+    (components × N)·(N × times).
+
+    Parameters
+    ----------
+    field : ndarray, complex, shape (..., N)
+        Unit-power field at the nodes [m⁻¹].
+    v_m, w_m : ndarray, shape (N,)
+        Node coordinates [m] (v: first pupil axis, w: second).
+    area_m2 : ndarray, shape (N,)
+        Quadrature weight of each node [m²].
+    wavelength_m, focal_length_m, mode_field_radius_m
+        As :func:`coupling_amplitude_series`.
+    phase_opd_m : ndarray, shape (n_t, N), or tuple (basis (n_modes, N), coefficients (n_modes, n_t)), optional
+        OPD Δφ [m] at the nodes (maps per sample or a modal pair).
+    tilt_exit_rad, shift_m, chunk_elements
+        As :func:`coupling_amplitude_series`.
+    residual_opd_m : tuple (maps (n_maps, N), position (n_t,)), optional
+        OPD added to Δφ [m], linear in time between maps (as :func:`coupling_amplitude_series`).
+    single_precision, threads
+        As :func:`coupling_amplitude_series`.
+
+    Returns
+    -------
+    ndarray, complex, shape (..., n_t) or (n_lambda, ..., n_t)
+        η (dimensionless), as :func:`coupling_amplitude_series`.
+    """
+    field = np.asarray(field)
+    v_m, w_m, area_m2 = (np.asarray(a, dtype=float) for a in (v_m, w_m, area_m2))
+    n = len(v_m)
+    if v_m.ndim != 1 or w_m.shape != (n,) or area_m2.shape != (n,) or field.ndim < 1 or field.shape[-1] != n:
+        raise ValueError(f"nodes: v_m {v_m.shape}, w_m {w_m.shape}, area_m2 {area_m2.shape}, field {field.shape}; "
+                         "expected (N,), (N,), (N,), (..., N)")
+    lam = _wavelengths(wavelength_m, chunk_elements)
+    basis, coef, cube, tilt, shift, n_t = _time_inputs(phase_opd_m, tilt_exit_rad, shift_m, (n,))
+    res = _residual_inputs(residual_opd_m, (n,), n_t, phase_opd_m, tilt_exit_rad, shift_m)
+    if res[0] is not None and phase_opd_m is None and tilt_exit_rad is None and shift_m is None:
+        n_t = len(res[1])
+    f2 = field.reshape(-1, n)
+    keep = np.flatnonzero(np.any(f2 != 0, axis=0))
+    nodes = dict(field=f2[:, keep], v=v_m[keep], w=w_m[keep], area=area_m2[keep],
+                 basis=None if basis is None else basis[:, keep], cube=None if cube is None else cube[:, keep],
+                 cube_index=None, residual=None if res[0] is None else (res[0][:, keep], res[1], res[2]))
+    out = _coupling_nodes(nodes, lam, n_t, coef=coef, tilt=tilt, shift=shift, focal_length_m=focal_length_m,
+                          mode_field_radius_m=mode_field_radius_m, chunk_elements=chunk_elements,
+                          single_precision=single_precision, threads=threads)
+    out = out.reshape(lam.shape + field.shape[:-1] + (n_t,))
+    return out[0] if np.ndim(wavelength_m) == 0 else out
+
+
+def _coupling_nodes(nodes: dict, lam: np.ndarray, n_t: int, *, coef, tilt, shift, focal_length_m: float,
+                    mode_field_radius_m: float, chunk_elements: int, single_precision: bool,
+                    threads: int | None) -> np.ndarray:
+    """η (n_lambda, n_comp, n_t) on validated nodes (``nodes``: field (n_comp, N), v, w, area (N,), basis
+    (n_modes, N) or None, cube and its grid index, residual (maps (n_maps, N), k, f) or None)."""
+    fm_all, v, w = nodes["field"], nodes["v"], nodes["w"]
+    rows = np.flatnonzero(np.any(fm_all != 0, axis=1))
+    fm = fm_all[rows]
     radius_w = np.asarray(mode_radius_in_pupil(lam, focal_length_m, mode_field_radius_m), dtype=float)
     r2 = v**2 + w**2
-    weights = [fm * (np.sqrt(2.0 / np.pi) / wr * np.exp(-r2 / wr**2) * dx * dx) for wr in radius_w]
+    weights = [fm * (np.sqrt(2.0 / np.pi) / wr * np.exp(-r2 / wr**2) * nodes["area"]) for wr in radius_w]
     single = bool(single_precision)
     if single:
         weights = [wk.astype(np.complex64) for wk in weights]
-
     sigma = 1.0 / lam
     uniform = len(lam) > 1 and np.allclose(np.diff(sigma), sigma[1] - sigma[0], rtol=1e-9, atol=0.0)
+    basis, basis_t, basis_m = nodes["basis"], None, None
     if basis is not None:
-        basis_m = basis[:, iv, iw]
-        if tilt is not None:  # tilt as two more "modes" with maps v, w
-            basis_m = np.vstack([basis_m, v[None, :], w[None, :]])
+        basis_m = basis if tilt is None else np.vstack([basis, v[None, :], w[None, :]])   # tilt: maps v, w
         basis_t = basis_m.T  # (N, n_modes)
         if single:
             basis_t = np.ascontiguousarray(basis_t, dtype=np.float32)
             coef = coef.astype(np.float32)
             if tilt is not None:
                 tilt = tilt.astype(np.float32)
-
-    out = np.zeros((len(lam), f2.shape[0], n_t), dtype=complex)
-    vw = np.stack([v, w], axis=1)  # (N, 2) pixel coordinates [m]
+    out = np.zeros((len(lam), fm_all.shape[0], n_t), dtype=complex)
+    vw = np.stack([v, w], axis=1)  # (N, 2) node coordinates [m]
+    shift_f = None
     if single:  # the OPD and y·δ maps in float32 too (relative precision 6e-8 of each term)
         vw = vw.astype(np.float32)
         shift_f = None if shift is None else shift.astype(np.float32)
-    rm = None if res_maps is None else np.asarray(res_maps[:, iv, iw], dtype=np.float32 if single else float)
+    res = nodes["residual"]
+    rm = None if res is None else np.asarray(res[0], dtype=np.float32 if single else float)
     kappa = (np.pi * mode_field_radius_m / focal_length_m) ** 2  # dimensionless: 1/W² = κ σ² [m⁻²]
     step = max(1, int(chunk_elements) // max(len(v), 1))
-    ctx = dict(basis=basis, coef=coef, cube=cube, tilt=tilt, shift=shift, iv=iv, iw=iw, vw=vw, rm=rm,
-               res_k=res_k, res_f=res_f, basis_t=basis_t if basis is not None else None,
-               shift_f=shift_f if single else None, single=single, lam=lam, sigma=sigma, uniform=uniform,
-               kappa=kappa, weights=weights, rows=rows, out=out, local=threading.local())
+    ctx = dict(basis=basis, coef=coef, cube=nodes["cube"], cube_index=nodes["cube_index"], tilt=tilt, shift=shift,
+               n_nodes=len(v), vw=vw, rm=rm, res_k=None if res is None else res[1],
+               res_f=None if res is None else res[2], basis_t=basis_t, shift_f=shift_f, single=single, lam=lam,
+               sigma=sigma, uniform=uniform, kappa=kappa, weights=weights, rows=rows, out=out,
+               local=threading.local())
+    if single and len(lam) == 1 and basis_m is not None and len(rows):
+        ctx["phase1"] = _phase_setup(ctx, basis_m, np.stack([v, w], axis=1))
     starts = list(range(0, n_t if len(rows) else 0, step))
     workers = min(len(starts), COUPLING_THREADS if threads is None else max(1, int(threads)))
     if workers > 1:
@@ -568,5 +728,44 @@ def coupling_amplitude_series(field: np.ndarray, x_m: np.ndarray, *, wavelength_
     else:
         for t0 in starts:
             _coupling_chunk(ctx, t0, min(t0 + step, n_t))
-    out = out.reshape(lam.shape + lead + (n_t,))
-    return out[0] if scalar_lambda else out
+    return out
+
+
+def polar_pupil_nodes(radius_m: float, obscuration_ratio: float = 0.0, n_radial: int = 12,
+                      n_azimuthal: int = 36) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Product quadrature of the annulus ε R <= r <= R: Gauss–Legendre in r (weight r dr), midpoint in θ.
+
+    ∫∫ f dS ≈ Σ_p a_p f(v_p, w_p) with r_i the ``n_radial`` Gauss–Legendre nodes on [εR, R], θ_j = (j + ½) 2π /
+    ``n_azimuthal``, a_p = g_i r_i (R − εR)/2 · 2π/n_azimuthal. Exact for f = r^k cos(mθ) with k <= 2 n_radial − 2
+    and |m| < n_azimuthal (so Σ a_p is the annulus area to rounding); for the smooth integrand of the coupling
+    overlap (a Gaussian mode times exp(i 2π Δφ/λ)) it converges spectrally, unlike a pixel grid whose staircase
+    edge limits it to ~1e-2 (docs/physics.md §5, ``tests/unit/test_fiber_polar.py``).
+
+    Parameters
+    ----------
+    radius_m : float
+        Pupil radius R [m].
+    obscuration_ratio : float
+        ε, central obscuration diameter / pupil diameter, in [0, 1).
+    n_radial, n_azimuthal : int
+        Nodes in r and θ (>= 1, >= 3).
+
+    Returns
+    -------
+    v_m, w_m : ndarray, shape (n_radial * n_azimuthal,)
+        Node coordinates [m] (radius-major).
+    area_m2 : ndarray, shape (n_radial * n_azimuthal,)
+        Node weights [m²].
+    """
+    if not (np.isfinite(radius_m) and radius_m > 0) or not 0.0 <= obscuration_ratio < 1.0:
+        raise ValueError(f"radius_m = {radius_m!r}, obscuration_ratio = {obscuration_ratio!r}: expected R > 0 [m] "
+                         "and 0 <= ratio < 1")
+    if int(n_radial) < 1 or int(n_azimuthal) < 3:
+        raise ValueError(f"n_radial = {n_radial!r}, n_azimuthal = {n_azimuthal!r}: expected >= 1 and >= 3")
+    g, gw = np.polynomial.legendre.leggauss(int(n_radial))
+    r0 = obscuration_ratio * radius_m
+    half = 0.5 * (radius_m - r0)
+    r = r0 + (g + 1.0) * half
+    th = (np.arange(int(n_azimuthal)) + 0.5) * (2.0 * np.pi / int(n_azimuthal))
+    area = np.repeat(gw * half * r * (2.0 * np.pi / int(n_azimuthal)), int(n_azimuthal))
+    return (r[:, None] * np.cos(th)[None, :]).ravel(), (r[:, None] * np.sin(th)[None, :]).ravel(), area
