@@ -121,6 +121,11 @@ run_dir() { local d="$S/$1"; mkdir -p "$d"; cp -r "$REPO/config" "$REPO/data" "$
 SMK=("$PY" -m snakemake --snakefile "$REPO/Snakefile")
 LOCAL=$(run_dir local)
 SLURM=$(run_dir slurm)
+# local: the default one job per condition (campaign.chain: true, rule case_chain); Slurm: one job per
+# stage and case, packed by the profile's groups into one Slurm job per case (campaign.chain: false). Identical
+# artefacts below therefore also compare the two paths.
+sed -i 's/^campaign:$/campaign:\n  chain: false/' "$SLURM/config/campaigns/$CAMPAIGN.yaml"
+grep -q '^  chain: false$' "$SLURM/config/campaigns/$CAMPAIGN.yaml" || die "could not set campaign.chain: false"
 tl=$(date +%s)
 ( cd "$LOCAL" && timeout -k 10 600 "${SMK[@]}" --cores "$cpus" --configfile "config/campaigns/$CAMPAIGN.yaml" \
     >"$S/log/local.out" 2>&1 ) || { tail -50 "$S/log/local.out"; die "local campaign run"; }

@@ -12,6 +12,10 @@ printshellcmds: false
 default-resources:
   mem_mb: 1000
   runtime: 15
+# Campaigns (campaign.chain: true, the default) already run a condition's cases as one job (rule
+# case_chain, workflow/rules/case_chain.smk): one Slurm job per condition. The groups below apply to
+# cases outside a campaign and to campaigns with campaign.chain: false (.ci/slurm.sh runs the example campaign so,
+# against a local chained run, and requires identical artefacts).
 # One Slurm job per case: a case's six stages (geometry -> disturbances -> closed loop -> VINCI -> FITS -> DRS)
 # run in sequence inside one allocation, so a 10-60 s chain costs one queue wait instead of six. Telescope-level
 # rules (pupil_field, structure, optics) and the campaign aggregate/report stay separate jobs, built once.

@@ -2,12 +2,14 @@
 
 A two-case campaign (test config, two seeing values) runs once; the checks: the campaign artefacts and report
 exist with per-rule run times and the progress lines in the rule log; adding one grid value schedules exactly
-one new case (plus the campaign aggregate and report) and no telescope artefact; removing one reruns no case;
-the shipped example campaign plans 8 cases sharing one pupil field; bad campaigns stop before any job with a
-message naming the problem.
+one new case chain (plus the campaign aggregate and report) and no telescope artefact; removing one reruns no case;
+the same campaign with ``campaign.chain: false`` (one job per stage and case) gives byte-identical case artefacts,
+logs of the same stages and benchmark files of the same rules; the shipped example campaign plans 4 chains of 2
+cases sharing one pupil field; bad campaigns stop before any job with a message naming the problem.
 """
 
 import json
+import shutil
 
 import pytest
 import xarray as xr
@@ -64,8 +66,29 @@ def test_adding_one_grid_value_schedules_only_the_new_case(run, campaign_snakema
     assert planned_rules(campaign_snakemake(run, "config/campaigns/small.yaml", "-n")) == {}
     grown = write_campaign(run, "small", {**SMALL, "grid": {"atmosphere.r0_m": [0.7, 0.9, 1.1]}})
     proc = campaign_snakemake(run, grown, "-n")
-    assert planned_rules(proc) == {**dict.fromkeys(CASE_RULES, 1), "campaign_aggregate": 1, "campaign_report": 1}
-    assert "small__r0_0p9" in proc.stdout and "rule pupil_field:" not in proc.stdout
+    assert planned_rules(proc) == {"case_chain": 1, "campaign_aggregate": 1, "campaign_report": 1}
+    assert "wildcards: condition=small__r0_0p9\n" in proc.stdout and "rule pupil_field:" not in proc.stdout
+    write_campaign(run, "small", SMALL)  # restore for the other tests
+
+
+def test_chain_and_per_stage_jobs_give_identical_artefacts(run, workdir, campaign_snakemake):
+    """campaign.chain: false (one job per stage and case, as before issue 17) against the default chains."""
+    wd = workdir("campaign_per_stage")
+    campaign_snakemake(wd, write_campaign(wd, "small", {**SMALL, "chain": False}), "--cores", "2")
+    files = sorted(p.relative_to(run) for p in (run / "results/cases").rglob("*") if p.is_file())
+    other = sorted(p.relative_to(wd) for p in (wd / "results/cases").rglob("*") if p.is_file())
+    assert files == other and len(files) == 2 * 7
+    assert [f for f in files if (run / f).read_bytes() != (wd / f).read_bytes()] == []
+    assert (run / "results/campaigns/small/aggregate.nc").read_bytes() == (
+        wd / "results/campaigns/small/aggregate.nc").read_bytes()
+    # the same stage logs and benchmark files (plus the chain's own log and benchmark)
+    for kind in ("logs", "benchmarks"):
+        assert {p.parent.name for p in (run / "results" / kind).rglob("small__*")} == CASE_RULES | {"case_chain"}
+        assert {p.parent.name for p in (wd / "results" / kind).rglob("small__*")} == CASE_RULES
+    assert "imod.progress INFO drs: done" in (run / "results/logs/drs/small__r0_0p7.log").read_text()
+    chain_log = (run / "results/logs/case_chain/small__r0_0p7.log").read_text()
+    assert "stage 6/6 (drs, log results/logs/drs/small__r0_0p7.log): done in" in chain_log
+    shutil.rmtree(wd / "results")
 
 
 def test_removing_a_grid_value_leaves_the_other_cases_untouched(run, campaign_snakemake, planned_rules):
@@ -77,8 +100,8 @@ def test_removing_a_grid_value_leaves_the_other_cases_untouched(run, campaign_sn
 def test_example_campaign_plans_eight_cases_sharing_telescope_artefacts(workdir, campaign_snakemake, planned_rules):
     wd = workdir("example")
     rules = planned_rules(campaign_snakemake(wd, "config/campaigns/example.yaml", "-n"))
-    assert rules == {**dict.fromkeys(CASE_RULES, 8), "pupil_field": 1, "campaign_aggregate": 1,
-                     "campaign_report": 1}
+    # one case chain per condition (2 magnitudes x 2 seeing values), each of the 2 replicates
+    assert rules == {"case_chain": 4, "pupil_field": 1, "campaign_aggregate": 1, "campaign_report": 1}
 
 
 @pytest.mark.parametrize("campaign,expect", [

@@ -3,6 +3,7 @@
 
 
 include: "campaign_functions.smk"
+include: "case_chain.smk"
 
 
 rule campaign_aggregate:

@@ -96,6 +96,9 @@ class Campaign:
     report : dict, optional
         The ``campaign.report`` settings (``magnitude_key``; ``reference_wavelength_m`` of the quoted
         seeing [m]); default empty.
+    chain : bool, optional
+        ``campaign.chain``: one Snakemake job per condition for the per-case stages (True, default) or one job
+        per stage and case (False); see ``workflow/rules/case_chain.smk``.
     """
 
     name: str
@@ -106,6 +109,7 @@ class Campaign:
     axes: list[Axis] = field(default_factory=list)
     resolved: dict[str, dict] = field(default_factory=dict)
     report: dict[str, Any] = field(default_factory=dict)
+    chain: bool = True
 
 
 # ----------------------------------------------------------------------------------------------- dotted keys
@@ -506,7 +510,7 @@ def expand_campaign(config: dict, schema: dict, *, root: str | os.PathLike = "."
     except ConfigError as exc:
         raise ConfigError(f"campaign '{name}': {exc}") from exc
     return Campaign(name=name, config=raw, assignments=assignments, replicate=replicate, condition=condition,
-                    axes=axes, resolved=resolved, report=dict(spec["report"]))
+                    axes=axes, resolved=resolved, report=dict(spec["report"]), chain=bool(spec["chain"]))
 
 
 def load_campaign(path: str | os.PathLike, schema: dict, *, root: str | os.PathLike = ".",

@@ -258,7 +258,10 @@ and detector noise seeds offset together).</p>
 <table><tr><th>condition</th><th>magnitude</th><th>seeing ["]</th><th>FT</th><th>seeds</th>
 <th>OPD rms [nm]</th><th>V²</th><th>coupling ρ</th><th>rejected</th></tr>{''.join(rows)}</table>
 <h2>Run times per rule (from results/benchmarks/)</h2>
-<p>Wall time per job as measured by Snakemake's benchmark directive (depends on the machine and the load).</p>
+<p>Wall time per stage and case (depends on the machine and the load): with campaign.chain (the default, one job per
+condition) the stage's time inside the chain process, start-up and imports counted in the first case of each
+chain, max RSS the process's peak so far; with campaign.chain: false, the stage job as measured by Snakemake's
+benchmark directive.</p>
 <table><tr><th>rule</th><th>jobs</th><th>total [s]</th><th>mean [s]</th><th>max [s]</th><th>max RSS [MB]</th></tr>
 {rt}</table>
 </body></html>

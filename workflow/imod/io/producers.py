@@ -13,7 +13,10 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["PRODUCERS", "cure", "producer"]
+__all__ = ["CASE_CHAIN_RULES", "PRODUCERS", "cure", "producer"]
+
+#: the per-case stage rules that a campaign runs inside its case chains (workflow/rules/case_chain.smk)
+CASE_CHAIN_RULES = ("array_geometry", "disturbances", "closed_loop", "vinci", "vinci_fits", "drs")
 
 #: rule -> output patterns, as declared in workflow/rules/*.smk
 PRODUCERS: dict[str, tuple[str, ...]] = {
@@ -98,5 +101,7 @@ def cure(path: str | os.PathLike) -> tuple[str | None, str]:
     rule = producer(path)
     if rule is None:
         return None, "It is not made by the pipeline (an input file): replace it with a valid one"
+    chained = (" (for a campaign case, whose stages run in one job per condition, rule case_chain: delete the "
+               "file and run snakemake again, or `--forcerun case_chain`)" if rule in CASE_CHAIN_RULES else "")
     return rule, (f"It is made by rule {rule}: remake it with `snakemake --forcerun {rule}` (plus your usual "
-                  f"--configfile/--cores options), or delete it and run snakemake again")
+                  f"--configfile/--cores options), or delete it and run snakemake again{chained}")
