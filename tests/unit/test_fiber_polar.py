@@ -162,3 +162,38 @@ def test_float32_shift_series_is_the_exponential_to_float32_resolution(monkeypat
     no_shift = beam_state_coupling(coef, NOLL, single_precision=False, **dict(kw, shift_m=None))
     if shift_rel >= 3e-4:
         assert np.abs(r64 - no_shift).max() > 1e-6           # the shift matters at this size
+
+
+def test_with_a_screen_residual_the_coupling_uses_the_grid_which_resolves_it():
+    """The phase-screen residual beyond Z37 (screen step D/32) is finer than the polar nodes: sampled there, the
+    mean coupling of a no-AO 8 m beam (r0 = 12.6 cm at 0.5 um, ideal tip/tilt, rho ~ 0.01) errs by ~16 % relative
+    to a 160-pixel grid, the 48-pixel grid by ~3 %. So ``quadrature="polar"`` with a residual is the grid rule,
+    bit for bit, and that rule is within 5 % of the fine grid (mean relative) while the polar nodes would not be."""
+    from imod.atmosphere.phasescreen import screen_series
+    from imod.atmosphere.turbulence import Turbulence
+    from imod.control.injection import _polar_nodes_basis, beam_state_coupling
+    from imod.vinci.fiber import coupling_amplitude_nodes
+
+    d, obs, lam, rate, n = 8.0, 0.1395, 1.65e-6, 1000.0, 120
+    noll = list(range(2, 38))
+    turb = Turbulence(r0_m=0.126, r0_wavelength_m=0.5e-6, wind_speed_m_s=10.0, wind_azimuth_deg=30.0,
+                      outer_scale_m=None, min_series_duration_s=1.0, seed=0)
+    res = screen_series(turb, diameter_m=d, obscuration_ratio=obs, sample_rate_hz=rate, n_samples=n, seed=5,
+                        pupil_points=32, max_noll=37)
+    state = res.zernike_m.copy()
+    state[:2] = 0.0
+    t = np.arange(n) / rate
+    kw = dict(pupil_diameter_m=d, obscuration_ratio=obs, wavelength_m=lam, screen_residual=res.residual, times_s=t)
+    polar = beam_state_coupling(state, noll, **kw, quadrature="polar")
+    grid = beam_state_coupling(state, noll, **kw, quadrature="grid")
+    np.testing.assert_array_equal(polar, grid)
+    fine = beam_state_coupling(state, noll, **kw, quadrature="grid", grid_points=160)
+    assert np.mean(np.abs(grid / fine - 1)) < 0.05
+    # what the polar nodes would give (the residual sampled at the nodes): clearly worse
+    r = d / 2
+    v, w, area, basis = _polar_nodes_basis(r, obs, (12, 36), tuple(noll))
+    from imod.control.injection import _mode_radius
+    eta = coupling_amplitude_nodes(np.full(len(v), 1 / np.sqrt(area.sum()), dtype=complex), v, w, area,
+                                   wavelength_m=lam, focal_length_m=1.0, mode_field_radius_m=_mode_radius(lam, d),
+                                   phase_opd_m=(basis, state), residual_opd_m=res.residual.sample(t, v / r, w / r))
+    assert np.mean(np.abs(np.abs(eta) ** 2 / fine - 1)) > 2 * np.mean(np.abs(grid / fine - 1))

@@ -455,7 +455,9 @@ properties:
                                 description: "rule of the FSU coupling overlap integral of integrated cases: polar
                                   (12 x 36 Gauss-Legendre x midpoint nodes on the annulus, within 1.5e-3 of the
                                   converged coupling, 4x fewer nodes than the grid) or grid (coupling_grid_points
-                                  pixels, within 6e-3; docs/physics.md section 5, issue 17)"}
+                                  pixels, within 6e-3; docs/physics.md section 5, issue 17). A beam with a
+                                  phase-screen residual beyond max_noll always uses the grid (the polar nodes do
+                                  not resolve the residual: ~16 % vs ~3 % mean error)"}
       controller:
         type: object
         additionalProperties: false

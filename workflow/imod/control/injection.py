@@ -203,7 +203,10 @@ def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil
         The overlap integral's rule: ``grid``, the ``grid_points``-pixel square grid (:func:`fsu_pupil_field`);
         ``polar``, the :data:`POLAR_NODES` product Gauss rule on the annulus
         (:func:`imod.vinci.fiber.polar_pupil_nodes`: 432 nodes, within 1.5e-3 of the converged coupling on the
-        integrated benchmark's closed-loop beams where the 48-pixel grid is within 6e-3; docs/physics.md §5).
+        integrated benchmark's closed-loop beams where the 48-pixel grid is within 6e-3; docs/physics.md §5) for a
+        beam of Zernikes only. With a ``screen_residual`` the grid is used whatever ``quadrature`` says: the
+        residual's structure (screen step D/32-D/64) is finer than the polar nodes, which then err by ~16 % mean
+        relative against a 160-pixel grid where the 48-pixel grid errs by ~3 % (tests/unit/test_fiber_polar.py).
     threads : int, optional
         Worker threads of the overlap (:func:`imod.vinci.fiber.coupling_amplitude_series`; the result does not
         depend on it).
@@ -217,11 +220,11 @@ def beam_state_coupling(zernike_opd_m: np.ndarray, noll: Sequence[int], *, pupil
     noll = [int(j) for j in noll]
     if coef.ndim != 2 or coef.shape[0] != len(noll):
         raise ValueError(f"zernike_opd_m has shape {coef.shape}; expected ({len(noll)}, n_t) matching noll")
-    if quadrature == "polar":
+    if quadrature == "polar" and screen_residual is None:
         return _polar_coupling(coef, noll, pupil_diameter_m=pupil_diameter_m, obscuration_ratio=obscuration_ratio,
-                               wavelength_m=wavelength_m, shift_m=shift_m, screen_residual=screen_residual,
-                               times_s=times_s, single_precision=single_precision, threads=threads)
-    if quadrature != "grid":
+                               wavelength_m=wavelength_m, shift_m=shift_m, single_precision=single_precision,
+                               threads=threads)
+    if quadrature not in ("grid", "polar"):
         raise ValueError(f"quadrature = {quadrature!r}: expected 'grid' or 'polar'")
     field, x = fsu_pupil_field(pupil_diameter_m, obscuration_ratio, grid_points)
     basis = zernike_pupil_basis(noll, x, 0.5 * pupil_diameter_m)
@@ -258,24 +261,17 @@ def _polar_nodes_basis(radius_m: float, obscuration_ratio: float, nodes: tuple, 
 
 
 def _polar_coupling(coef: np.ndarray, noll: list[int], *, pupil_diameter_m: float, obscuration_ratio: float,
-                    wavelength_m: float, shift_m, screen_residual, times_s, single_precision: bool,
-                    threads: int | None) -> np.ndarray:
-    """:func:`beam_state_coupling` with ``quadrature="polar"``: the same overlap on the :data:`POLAR_NODES` nodes
-    (unit-power uniform field 1/sqrt(annulus area), Zernikes and the screen residual sampled at the nodes)."""
+                    wavelength_m: float, shift_m, single_precision: bool, threads: int | None) -> np.ndarray:
+    """:func:`beam_state_coupling` with ``quadrature="polar"`` and no screen residual: the same overlap on the
+    :data:`POLAR_NODES` nodes (unit-power uniform field 1/sqrt(annulus area), Zernikes sampled at the nodes)."""
     from imod.vinci.fiber import coupling_amplitude_nodes
 
     radius = 0.5 * pupil_diameter_m
     v, w, area, basis = _polar_nodes_basis(float(radius), float(obscuration_ratio), tuple(POLAR_NODES), tuple(noll))
-    residual = None
-    if screen_residual is not None:
-        if times_s is None or np.shape(times_s) != (coef.shape[1],):
-            raise ValueError(f"times_s must have shape ({coef.shape[1]},) with screen_residual, "
-                             f"got {None if times_s is None else np.shape(times_s)}")
-        residual = screen_residual.sample(np.asarray(times_s, dtype=float), v / radius, w / radius)
     field = np.full(len(v), 1.0 / np.sqrt(area.sum()), dtype=complex)
     eta = coupling_amplitude_nodes(field, v, w, area, wavelength_m=wavelength_m, focal_length_m=_FOCAL_M,
                                    mode_field_radius_m=_mode_radius(wavelength_m, pupil_diameter_m),
                                    phase_opd_m=(basis, coef),
                                    shift_m=None if shift_m is None else np.asarray(shift_m, dtype=float),
-                                   residual_opd_m=residual, single_precision=single_precision, threads=threads)
+                                   single_precision=single_precision, threads=threads)
     return np.abs(eta) ** 2
