@@ -141,7 +141,10 @@ def test_period_mean_is_the_blocked_mean(m):
     a = np.random.default_rng(m).standard_normal((3, 5, 1001))
     pad = -(-1001 // m) * m - 1001
     b = np.concatenate([a, np.repeat(a[..., -1:], pad, axis=-1)], axis=-1)
-    assert np.array_equal(period_mean(a, m), b.reshape(3, 5, -1, m).mean(axis=-1))
+    # the group sums are a BLAS matrix-vector product (terms possibly in another order than numpy's mean): equal
+    # to rounding, a few ulp of the magnitude; the groups, the padding of the last one and the division are exact
+    np.testing.assert_allclose(period_mean(a, m), b.reshape(3, 5, -1, m).mean(axis=-1), rtol=0,
+                               atol=4 * np.finfo(float).eps * np.abs(a).max())
 
 
 def test_blocked_ray_trace_is_bitwise_the_one_pass_trace(monkeypatch):

@@ -96,6 +96,13 @@ def period_mean(a: np.ndarray, m: int) -> np.ndarray:
     -------
     numpy.ndarray, shape (..., ceil(n_time / m))
         Period means (the last one over the remaining ``n_time - m (n - 1)`` samples).
+
+    Notes
+    -----
+    The group sums are one BLAS matrix-vector product of the (..., n_block, m) view with ones (one contiguous
+    pass over ``a``; numpy's mean over a short last axis is ~4x slower and a sum of the m strided slices reads
+    every cache line m times), then divided by m: equal to ``reshape(..., n_block, m).mean(-1)`` to rounding
+    (the m terms may be added in another order, a few ulp).
     """
     a = np.asarray(a, dtype=float)
     n_time = a.shape[-1]
@@ -104,13 +111,9 @@ def period_mean(a: np.ndarray, m: int) -> np.ndarray:
     if pad:
         a = np.concatenate([a, np.repeat(a[..., -1:], pad, axis=-1)], axis=-1)
     r = a.reshape(a.shape[:-1] + (n_block, m))
-    if m >= 8 or r.size == 0:
-        return r.mean(axis=-1)
-    # numpy sums fewer than 8 elements in order: the same sum and division as mean(axis=-1), without its slow
-    # reduction over a short strided axis (~4x faster)
-    s = r[..., 0].copy()
-    for k in range(1, m):
-        s += r[..., k]
+    if m == 1:
+        return r[..., 0].copy()
+    s = np.matmul(r, np.ones(m))
     s /= m
     return s
 

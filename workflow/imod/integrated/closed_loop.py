@@ -21,6 +21,7 @@ from imod.integrated.frames import FAST_TIPTILT_MIRROR, mirror_outputs
 from imod.integrated.model import (
     ArmModel,
     atmosphere_beam_state,
+    atmosphere_terms,
     rms_about_mean,
     simulate_arm_loops,
     state_labels,
@@ -674,6 +675,26 @@ def _arms_rms(z: np.ndarray, threads) -> np.ndarray:
     return np.stack(_map_arms(lambda i: rms_about_mean(z[i]), z.shape[0], threads))
 
 
+def _add_rows_rms(z: np.ndarray, terms: list) -> np.ndarray:
+    """Fast path of ``z[r] += series`` for the (r, series) ``terms`` (:func:`imod.integrated.model.atmosphere_terms`)
+    and then :func:`imod.integrated.model.rms_about_mean` of every row of z (n_state, n_t), row by row: each row's
+    moments are taken right after its terms were added, while it is in the cache (one pass over z instead of
+    three), with rms_about_mean's formula."""
+    n_state, n_t = z.shape
+    by_row: dict = {}
+    for r, series in terms:
+        by_row.setdefault(r, []).append(series)
+    ones = np.ones(n_t)
+    s1, s2 = np.empty(n_state), np.empty(n_state)
+    for r in range(n_state):
+        zr = z[r]
+        for series in by_row.get(r, ()):
+            zr += series
+        s1[r] = zr @ ones
+        s2[r] = zr @ zr
+    return np.sqrt(np.maximum(s2 / n_t - (s1 / n_t) ** 2, 0.0))
+
+
 def _start_lines(vibration, n_t: int, rate, threads):
     """With 2 or more threads on the fast path: a pool of ``threads - 1`` workers synthesising the arms' line
     displacements while the structure is simulated (independent work; the result is the same), and the futures
@@ -736,9 +757,15 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
         raise ValueError(f"vibration has {len(vibration)} entries; expected one per arm ({len(arms)})")
     pool, early = _start_lines(vibration, n_t, sample_rate_hz, threads)
     try:
-        z = structure_beam_state(arms, inputs, (len(arms), len(labels), n_t), preroll=n_pre, threads=threads)
         has_struct = np.array([arm.plant is not None for arm in arms])
-        z_struct_rms = np.where(has_struct[:, None], _arms_rms(z, threads), 0.0)
+        shape = (len(arms), len(labels), n_t)
+        if FAST_PATH:       # the moments from the simulator's panels while they are in the cache
+            z, s1, s2 = structure_beam_state(arms, inputs, shape, preroll=n_pre, threads=threads, moments=True)
+            z_struct_rms = np.sqrt(np.maximum(s2 / max(n_t, 1) - (s1 / max(n_t, 1)) ** 2, 0.0))
+        else:
+            z = structure_beam_state(arms, inputs, shape, preroll=n_pre, threads=threads)
+            z_struct_rms = _arms_rms(z, threads)
+        z_struct_rms = np.where(has_struct[:, None], z_struct_rms, 0.0)
         progress.begin("vibration and accelerometers")
         vib, sensed, weights = _vibration_and_sensing(arms, z, inputs, n_pre, rate=sample_rate_hz,
                                                       vibration=vibration, sensed_mirrors=sensed_mirrors,
@@ -748,13 +775,19 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
             pool.shutdown(wait=True, cancel_futures=True)
     centroid = disturbances["centroid_tilt"].values if "centroid_tilt" in disturbances else None
     progress.begin("atmosphere")
-    _map_arms(lambda i: atmosphere_beam_state(arms[i], piston_m=piston[i], tilt_rad=tilt[i],
-                                              zernike_m=None if zern is None else zern[i], zernike_noll=noll,
-                                              out=z[i], centroid_tilt_rad=None if centroid is None else centroid[i]),
-              len(arms), threads)
+    atm = dict(zernike_noll=noll)
+    if FAST_PATH:
+        z_open_rms = np.stack(_map_arms(lambda i: _add_rows_rms(z[i], atmosphere_terms(
+            arms[i], piston_m=piston[i], tilt_rad=tilt[i], zernike_m=None if zern is None else zern[i],
+            centroid_tilt_rad=None if centroid is None else centroid[i], **atm)), len(arms), threads))
+    else:
+        _map_arms(lambda i: atmosphere_beam_state(arms[i], piston_m=piston[i], tilt_rad=tilt[i],
+                                                  zernike_m=None if zern is None else zern[i], out=z[i],
+                                                  centroid_tilt_rad=None if centroid is None else centroid[i],
+                                                  **atm), len(arms), threads)
+        z_open_rms = _arms_rms(z, threads)
     iz1 = labels.index("Z1")
     rows = _image_rows(labels)
-    z_open_rms = _arms_rms(z, threads)
     image_open = z[:, rows].copy()
     piston_open = z[:, iz1].copy()
     progress.begin("loops", "tip/tilt and lateral pupil, closed on the open-loop beam states")

@@ -167,13 +167,23 @@ def atmosphere_beam_state(arm: ArmModel, *, piston_m: np.ndarray, tilt_rad: np.n
     -------
     ndarray, shape (n_state, n_t)
     """
+    n_t = piston_m.shape[-1]
+    a = np.zeros((len(arm.state_labels), n_t)) if out is None else out
+    for r, series in atmosphere_terms(arm, piston_m=piston_m, tilt_rad=tilt_rad, zernike_m=zernike_m,
+                                      zernike_noll=zernike_noll, centroid_tilt_rad=centroid_tilt_rad):
+        a[r] += series
+    return a
+
+
+def atmosphere_terms(arm: ArmModel, *, piston_m: np.ndarray, tilt_rad: np.ndarray,
+                     zernike_m: np.ndarray | None, zernike_noll: list[int] | None,
+                     centroid_tilt_rad: np.ndarray | None = None) -> list[tuple[int, np.ndarray]]:
+    """The atmospheric beam state of :func:`atmosphere_beam_state` as (row, series) terms, in the order they are
+    added: ``a[row] += series`` for each (a row may appear more than once). Arguments as there."""
     lab = arm.state_labels
     row = {s: k for k, s in enumerate(lab)}
-    n_t = piston_m.shape[-1]
-    a = np.zeros((len(lab), n_t)) if out is None else out
-    a[row["Z1"]] += piston_m
-    a[row["Z2"]] += tilt_rad[0] * (arm.aperture_diameter_m / 4.0)
-    a[row["Z3"]] += tilt_rad[1] * (arm.aperture_diameter_m / 4.0)
+    terms = [(row["Z1"], piston_m), (row["Z2"], tilt_rad[0] * (arm.aperture_diameter_m / 4.0)),
+             (row["Z3"], tilt_rad[1] * (arm.aperture_diameter_m / 4.0))]
     if arm.tilt_to_image is not None:
         sensed = centroid_tilt_rad if (arm.tiptilt_sensor == "centroid" and centroid_tilt_rad is not None) \
             else tilt_rad
@@ -181,14 +191,13 @@ def atmosphere_beam_state(arm: ArmModel, *, piston_m: np.ndarray, tilt_rad: np.n
         for name in [s for s in lab if s.startswith("dX_")]:
             o = name[3:]
             if o == "coude_focus" or arm.image_rows is None:
-                a[row[f"dX_{o}"]] += img[0]
-                a[row[f"dY_{o}"]] += img[1]
+                terms += [(row[f"dX_{o}"], img[0]), (row[f"dY_{o}"], img[1])]
     if zernike_m is not None:
         for k, j in enumerate(zernike_noll):
             r = row.get(f"Z{j}")
             if r is not None:
-                a[r] += zernike_m[k]
-    return a
+                terms.append((r, zernike_m[k]))
+    return terms
 
 
 def rms_about_mean(z: np.ndarray) -> np.ndarray:
@@ -206,7 +215,7 @@ _SIMULATORS: dict = {}
 
 
 def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, int], *,
-                         preroll: int = 0, threads: int | None = None) -> np.ndarray:
+                         preroll: int = 0, threads: int | None = None, moments: bool = False):
     """S_i T_i G_i(u_i) of every arm, shape ``(n_arm, n_state, n_t)`` (zero for arms without a structure plant).
 
     Arms with equal folded systems (plant, LOM and frame transform; the same objects or equal values) are
@@ -215,7 +224,9 @@ def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, in
     ``inputs[i]`` (n_in, preroll + n_t): the first ``preroll`` samples precede t = 0; their states are propagated,
     their outputs not computed. ``inputs`` is a list (None for arms without a plant) or one (n_arm, n_in,
     preroll + n_t) array. ``threads``: of the simulator's outputs (:meth:`imod.structure.simulate.ModalSimulator.
-    simulate`; the result does not depend on it).
+    simulate`; the result does not depend on it). ``moments``: also return the sum and the sum of squares of each
+    row over time, (n_arm, n_state) each (zero for arms without a plant), taken by the simulator while each panel
+    is in the cache: ``(z, s1, s2)``.
     """
     import hashlib
 
@@ -246,6 +257,7 @@ def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, in
         groups.setdefault(key, []).append(i)
         systems[key] = system
     out = None
+    s1, s2 = np.zeros(shape[:2]), np.zeros(shape[:2])
     for key, idx in groups.items():
         sim = _SIMULATORS.get(key)
         if sim is None:                 # the plant-dependent factorisation, once per folded system and process
@@ -257,13 +269,17 @@ def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, in
             u = inputs[idx[0]:idx[-1] + 1]                        # consecutive arms of one array: no copy
         else:
             u = np.stack([inputs[i] for i in idx])
-        y = sim.simulate(u, discard=preroll, layout="state", threads=threads)      # (batch, n_state, n_t)
+        y = sim.simulate(u, discard=preroll, layout="state", threads=threads,      # (batch, n_state, n_t)
+                         moments=moments)
+        if moments:
+            y, s1[idx], s2[idx] = y
         if len(groups) == 1 and idx == list(range(len(arms))) and y.shape == tuple(shape):
-            return y
+            return (y, s1, s2) if moments else y
         if out is None:
             out = np.zeros(shape)
         out[idx] = y
-    return np.zeros(shape) if out is None else out
+    out = np.zeros(shape) if out is None else out
+    return (out, s1, s2) if moments else out
 
 
 def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Generator) -> dict:
@@ -288,6 +304,16 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
     lp_out: list = [None] * n_arm
     rot: list = [None] * n_arm
     lrot: list = [None] * n_arm
+    # mirror corrections S[:, cols] r of each arm, added to z in one pass at the end (one GEMM with the columns
+    # of both loops' mirrors side by side); a later loop senses its rows with the earlier loops' corrections
+    products: list = [[] for _ in range(n_arm)]
+
+    def sensed(i, r):
+        d = z[i, r]
+        for m, rm in products[i]:
+            d = d + m[r] @ rm
+        return d
+
     for kind in ("tiptilt", "lateral"):
         groups: dict = {}
         for i, arm in enumerate(arms):
@@ -297,7 +323,7 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
         for spec, idx in groups.items():
             rows = [list(arms[i].image_rows) if kind == "tiptilt" else
                     [arms[i].state_labels.index("dv"), arms[i].state_labels.index("dw")] for i in idx]
-            d = np.concatenate([z[i, r] for i, r in zip(idx, rows, strict=True)])
+            d = np.concatenate([sensed(i, r) for i, r in zip(idx, rows, strict=True)])
             res = simulate_loop(spec, d, rng)
             for b, (i, r) in enumerate(zip(idx, rows, strict=True)):
                 part = {k: v[2 * b:2 * b + 2] for k, v in res.items()}
@@ -307,7 +333,7 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
                     # the sensed correction as a rotation of the actuated mirror, seen through the whole LOM
                     k_inv = np.linalg.inv(arm.lom[np.ix_(r, list(cols))])
                     r_mirror = k_inv @ part["correction"]               # mirror rotation [rad]
-                    add_product(z[i], arm.lom[:, list(cols)], r_mirror)
+                    products[i].append((arm.lom[:, list(cols)], r_mirror))
                 else:
                     r_mirror = None
                     z[i, r] += part["correction"]                       # ideal pupil-shift actuator
@@ -315,6 +341,9 @@ def simulate_arm_loops(arms: list[ArmModel], z: np.ndarray, rng: np.random.Gener
                     rot[i], tt_out[i] = r_mirror, part
                 else:
                     lrot[i], lp_out[i] = r_mirror, part
+    for i in range(n_arm):
+        if products[i]:
+            add_product(z[i], np.hstack([m for m, _ in products[i]]), np.vstack([rm for _, rm in products[i]]))
     return {"tiptilt": tt_out, "lateral": lp_out, "tiptilt_rotation": rot, "lateral_rotation": lrot}
 
 

@@ -139,6 +139,8 @@ def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[
     noll = [int(s[1:]) for s in labels if s.startswith("Z") and s[1:].isdigit() and int(s[1:]) >= 2]
     rows = [labels.index(f"Z{j}") for j in noll]
     shift_rows = [labels.index("dv"), labels.index("dw")] if "dv" in labels and "dw" in labels else None
+    used = rows + (shift_rows or [])
+    lo, hi = (min(used), max(used) + 1) if used else (0, 0)
     if screen_residuals is not None:
         if len(screen_residuals) != len(telescopes):
             raise ValueError(f"screen_residuals has {len(screen_residuals)} entries; expected one per arm "
@@ -152,16 +154,17 @@ def fsu_coupling_from_beam_state(fs: dict, beam_state: np.ndarray, labels: list[
 
     def one(i: int) -> np.ndarray:
         t = with_defaults(telescopes[i], "telescopes.*")
-        z = period_mean(beam_state[i], decimation)
         if not cfg.single_mode_coupling:
-            return np.ones(z.shape[-1])
+            return np.ones(-(-beam_state.shape[-1] // decimation))
+        # period means of the span of rows the overlap reads (a view of consecutive rows: no copy)
+        z = period_mean(beam_state[i, lo:hi], decimation)
         # the Zernike OPDs do not depend on the pupil scale; the shift [m] is in the laboratory pupil, so it
         # enters only where that pupil's diameter is in the slice
         lab = t.get("exit_pupil_diameter_m")
-        shift = None if shift_rows is None or lab is None else z[shift_rows]
+        shift = None if shift_rows is None or lab is None else z[[r - lo for r in shift_rows]]
         # with several arms the threads go over arms, each arm's time chunks then serial (the same chunks and
         # operations either way: the result does not depend on the thread count)
-        return beam_state_coupling(z[rows], noll, pupil_diameter_m=lab or t["aperture_diameter_m"],
+        return beam_state_coupling(z[[r - lo for r in rows]], noll, pupil_diameter_m=lab or t["aperture_diameter_m"],
                                    obscuration_ratio=t["central_obscuration_ratio"],
                                    wavelength_m=cfg.wavelength_m, shift_m=shift,
                                    grid_points=cfg.coupling_grid_points, quadrature=cfg.coupling_quadrature,

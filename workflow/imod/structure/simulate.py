@@ -349,7 +349,7 @@ class ModalSimulator:
         return c
 
     def simulate(self, u: np.ndarray, *, discard: int = 0, layout: str = "time",
-                 threads: int | None = None) -> np.ndarray:
+                 threads: int | None = None, moments: bool = False):
         """Outputs for inputs u, zero initial state.
 
         Parameters
@@ -370,14 +370,22 @@ class ModalSimulator:
             Threads (None: :data:`OUTPUT_THREADS`): with 2 or more, the panels' output GEMMs run on that many
             workers while the calling thread computes the next panels' states. The result does not depend on it
             (the same GEMM per panel).
+        moments : bool
+            Also return each output's sum and sum of squares over the returned samples (``layout="state"``
+            only), taken from each panel while it is in the cache and summed in panel order (the same values for
+            any ``threads``).
 
         Returns
         -------
         y : (p, N) or (batch, p, N) array
             Outputs, in the units of C x + D u.
+        s1, s2 : (p,) or (batch, p) arrays
+            With ``moments``: sum and sum of squares of each output over its N - discard returned samples.
         """
         if layout not in ("time", "state"):
             raise ValueError(f"layout = {layout!r}: expected 'time' or 'state'")
+        if moments and layout != "state":
+            raise ValueError("simulate: moments=True needs layout='state'")
         u = np.asarray(u, float)
         if u.ndim not in (2, 3):
             raise ValueError(f"u has shape {u.shape}, expected (m, N) or (batch, m, N) with m = {self.m}")
@@ -401,9 +409,20 @@ class ModalSimulator:
                 Y[:, a:b] = 0.0
         else:               # time-major, starting at the first computed panel
             Y = np.empty((nb, nc * L - first, self.p_all))
+        panel_moments: dict = {}
+
+        def result(out):
+            if not moments:
+                return out[0] if u.ndim == 2 else out
+            s1, s2 = np.zeros((nb, self.p_all)), np.zeros((nb, self.p_all))
+            for ip in sorted(panel_moments):
+                m1, m2 = panel_moments[ip]
+                s1[:, self.rows] += m1
+                s2[:, self.rows] += m2
+            return (out[0], s1[0], s2[0]) if u.ndim == 2 else (out, s1, s2)
+
         if N == 0:
-            out = Y if state_major else Y.transpose(0, 2, 1)
-            return out[0] if u.ndim == 2 else out
+            return result(Y if state_major else Y.transpose(0, 2, 1))
         Sg = self._general_states(u3, nc) if self.ng else None
         Kw = n2 + L * m
         z = np.zeros((nb, nzs), complex)                          # slow-mode state at the panel start
@@ -423,7 +442,7 @@ class ModalSimulator:
                 hist[:, Q - 1] = zeta[:, nzs:]
             c_start = first // L
 
-        def outputs(W, t0, pc):
+        def outputs(W, t0, pc, ip):
             # the panel's outputs: one GEMM into a cache-resident panel buffer, then the copy into y
             ns = pc * L
             key = (nb, ns)
@@ -439,6 +458,8 @@ class ModalSimulator:
                 np.copyto(local.Yt, Yp.transpose(0, 2, 1))
                 a0, a1 = max(t0, discard), min(t0 + ns, N)
                 src = local.Yt[:, :, a0 - t0:a1 - t0]
+                if moments:
+                    panel_moments[ip] = (src @ np.ones(src.shape[-1]), np.vecdot(src, src))
                 if direct:
                     np.copyto(Y[:, :, a0 - discard:a1 - discard], src)
                 else:
@@ -478,18 +499,17 @@ class ModalSimulator:
             if t0 + pc * L <= first:
                 continue                                          # a discarded panel: states only
             if pool is None:
-                outputs(ring[slot], t0, pc)
+                outputs(ring[slot], t0, pc, ip)
             else:
-                busy[slot] = pool.submit(outputs, ring[slot], t0, pc)
+                busy[slot] = pool.submit(outputs, ring[slot], t0, pc, ip)
         if pool is not None:
             for f in busy:
                 if f is not None:
                     f.result()
             pool.shutdown()
         if state_major:
-            return Y[0] if u.ndim == 2 else Y
-        y = Y[:, discard - first:N - first].transpose(0, 2, 1)
-        return y[0] if u.ndim == 2 else y
+            return result(Y)
+        return result(Y[:, discard - first:N - first].transpose(0, 2, 1))
 
     def _panel_states(self, Wfull: np.ndarray, buf: tuple, u3: np.ndarray, c0: int, pc: int, P: int,
                       z: np.ndarray, hist: np.ndarray, fir: np.ndarray | None, Sg: np.ndarray | None) -> None:
