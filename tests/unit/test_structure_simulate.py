@@ -233,6 +233,37 @@ def test_state_major_layout_equals_time_major(monkeypatch, threads):
 
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_moments_are_the_sums_of_the_returned_outputs(monkeypatch, threads):
+    """``moments=True`` (issue 17: the integrated model's structure rms without a pass over its 113 MB result): per
+    output the sum and the sum of squares of exactly the returned samples (after any discard, incl. a discard
+    inside a panel), to rounding of the summation order; identically-zero outputs 0; the same values on 1 and 2
+    threads; the outputs themselves bitwise those of a call without moments; time-major layout refused."""
+    rng = np.random.default_rng(8)
+    Ad, Bd, C, D = _dense_with_fast_pole(rng)
+    C, D = C.copy(), D.copy()
+    C[2], D[2] = 0.0, 0.0
+    u = rng.normal(size=(3, Bd.shape[1], 3001))
+    monkeypatch.setattr(simmod, "PANEL_ROWS", 64)
+    monkeypatch.setattr(simmod, "PANEL_MIN_CHUNKS", 1)
+    sim = ModalSimulator(Ad, Bd, C, D)
+    for k in (0, 7, 300, 2999):
+        y, s1, s2 = sim.simulate(u, discard=k, layout="state", moments=True, threads=threads)
+        np.testing.assert_array_equal(y, sim.simulate(u, discard=k, layout="state", threads=threads))
+        scale = np.abs(y).max() * y.shape[-1]
+        np.testing.assert_allclose(s1, y.sum(axis=-1), rtol=0, atol=1e-13 * scale)
+        np.testing.assert_allclose(s2, (y * y).sum(axis=-1), rtol=1e-13, atol=0)
+        assert not s1[:, 2].any() and not s2[:, 2].any()
+        other = sim.simulate(u, discard=k, layout="state", moments=True, threads=3 - threads)
+        np.testing.assert_array_equal(s1, other[1])
+        np.testing.assert_array_equal(s2, other[2])
+    y1, a, b = sim.simulate(u[0], layout="state", moments=True)
+    assert a.shape == b.shape == (C.shape[0],)
+    np.testing.assert_allclose(b, (y1 * y1).sum(axis=-1), rtol=1e-13)
+    with pytest.raises(ValueError, match="moments=True needs layout='state'"):
+        sim.simulate(u, moments=True)
+
+
 def test_discard_and_state_layout_with_general_blocks_and_fast_modes(monkeypatch):
     """A block-diagonal plant with a rigid-body (defective) block and a real pair (general 2x2 blocks, scanned
     separately), a rotation block, a slow and an FIR-fast real pole: the coarse preroll state (_state_at) plus the
