@@ -23,6 +23,7 @@ from imod.integrated.model import (
     atmosphere_beam_state,
     atmosphere_terms,
     rms_about_mean,
+    rms_from_moments,
     simulate_arm_loops,
     state_labels,
     structure_beam_state,
@@ -692,7 +693,7 @@ def _add_rows_rms(z: np.ndarray, terms: list) -> np.ndarray:
             zr += series
         s1[r] = zr @ ones
         s2[r] = zr @ zr
-    return np.sqrt(np.maximum(s2 / n_t - (s1 / n_t) ** 2, 0.0))
+    return rms_from_moments(s1, s2, n_t)
 
 
 def _start_lines(vibration, n_t: int, rate, threads):
@@ -761,7 +762,7 @@ def simulate_arms(arms: list[ArmModel], disturbances: xr.Dataset, *, seed: int, 
         shape = (len(arms), len(labels), n_t)
         if FAST_PATH:       # the moments from the simulator's panels while they are in the cache
             z, s1, s2 = structure_beam_state(arms, inputs, shape, preroll=n_pre, threads=threads, moments=True)
-            z_struct_rms = np.sqrt(np.maximum(s2 / max(n_t, 1) - (s1 / max(n_t, 1)) ** 2, 0.0))
+            z_struct_rms = rms_from_moments(s1, s2, n_t)
         else:
             z = structure_beam_state(arms, inputs, shape, preroll=n_pre, threads=threads)
             z_struct_rms = _arms_rms(z, threads)

@@ -204,8 +204,12 @@ def rms_about_mean(z: np.ndarray) -> np.ndarray:
     """Standard deviation over the last axis from the sum and the sum of squares (BLAS matrix-vector product and
     ``np.vecdot``: one fast pass each; z is metre-scale, no cancellation issue at float64). Shape ``z.shape[:-1]``."""
     n = z.shape[-1]
-    s1 = z @ np.ones(n)
-    s2 = np.vecdot(z, z)
+    return rms_from_moments(z @ np.ones(n), np.vecdot(z, z), n)
+
+
+def rms_from_moments(s1: np.ndarray, s2: np.ndarray, n: int) -> np.ndarray:
+    """Standard deviation of n samples from their sum ``s1`` and sum of squares ``s2`` (same shape): the formula of
+    :func:`rms_about_mean`, for moments accumulated elsewhere (the structure simulator's panels, row passes)."""
     return np.sqrt(np.maximum(s2 / n - (s1 / n) ** 2, 0.0))
 
 
