@@ -218,6 +218,36 @@ def rms_from_moments(s1: np.ndarray, s2: np.ndarray, n: int) -> np.ndarray:
 _SIMULATORS: dict = {}
 
 
+def folded_structure_system(arm: ArmModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arm's discrete structure plant with the optics folded into its output equation.
+
+    z = (S T C) x + (S T D) u: S the LOM (n_state, n_pert), T the frame transform ``to_lom`` (n_pert, n_mirror_out),
+    C, D the plant's rows ``mirror_outputs`` (one GEMM of n_state rows per sample instead of n_mirror_out rows and a
+    second GEMM).
+
+    Parameters
+    ----------
+    arm : ArmModel
+        An arm with a structure plant (``arm.plant`` not None).
+
+    Returns
+    -------
+    Ad : ndarray, shape (n, n)
+    Bd : ndarray, shape (n, n_in)
+        Discrete plant (inputs in the plant's units: N, m s-2).
+    C : ndarray, shape (n_state, n)
+    D : ndarray, shape (n_state, n_in)
+        Beam-state rows [m per state unit, m per input unit]; all C-contiguous float64.
+    """
+    plant = arm.plant
+    if plant is None:
+        raise ValueError(f"arm with telescope {arm.telescope!r} has no structure plant")
+    rows = [list(plant["outputs"]).index(o) for o in arm.mirror_outputs]
+    st = arm.lom @ arm.to_lom
+    return tuple(np.ascontiguousarray(a, dtype=float) for a in (
+        plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows], st @ np.asarray(plant["D"])[rows]))
+
+
 def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, int], *,
                          preroll: int = 0, threads: int | None = None, moments: bool = False):
     """S_i T_i G_i(u_i) of every arm, shape ``(n_arm, n_state, n_t)`` (zero for arms without a structure plant).
@@ -246,12 +276,7 @@ def structure_beam_state(arms: list[ArmModel], inputs, shape: tuple[int, int, in
             continue
         ids = (id(arm.plant), id(arm.lom), id(arm.to_lom))
         if ids not in folded:
-            plant = arm.plant
-            rows = [list(plant["outputs"]).index(o) for o in arm.mirror_outputs]
-            # fold the optics into the output equation: z = (S T C) x + (S T D) u  (44 rows instead of 48 + a GEMM)
-            st = arm.lom @ arm.to_lom
-            system = tuple(np.ascontiguousarray(a, dtype=float) for a in (
-                plant["Ad"], plant["Bd"], st @ np.asarray(plant["C"])[rows], st @ np.asarray(plant["D"])[rows]))
+            system = folded_structure_system(arm)
             h = hashlib.sha1()
             for a in system:
                 h.update(repr(a.shape).encode())
