@@ -206,11 +206,16 @@ def main():
           f"(numba / numpy = {r_nb / r_np:.2f})")
 
     # 2. structure, 8 arms
-    system = folded_structure_system(ut_arm())
+    arm = ut_arm()
+    system = folded_structure_system(arm)
+    system_inputs = [str(x) for x in arm.plant["inputs"]]
     sim = ModalSimulator(*system)
     run = compiled_structure(numba, *complex_modes(*system))
     n_t = int(SECONDS * RATE_HZ)
-    u = rng.standard_normal((N_ARMS, sim.m, PREROLL + n_t)) * np.array([400.0] * (sim.m - 3) + [1e-6] * 3)[:, None]
+    # inputs of the plant's order of magnitude (wind forces ~400 N, ground accelerations ~1e-6 m s-2; the timing does
+    # not depend on their values or spectra)
+    scale = np.where(np.char.startswith(np.asarray(system_inputs, str), "wind_"), 400.0, 1e-6)
+    u = rng.standard_normal((N_ARMS, sim.m, PREROLL + n_t)) * scale[:, None]
     ref = sim.simulate(u, discard=PREROLL, layout="state", threads=1)
     got = run(u, PREROLL, 2)
     diff = np.abs(got - ref).max() / np.abs(ref).max()
